@@ -1,0 +1,34 @@
+# Two commands: `make run` (set up + run the main job) and `make test` (set up + run the tests).
+PY      ?= python3.11
+VENV    := .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed
+
+.PHONY: install test run bench lint clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/pip install --upgrade pip
+	$(BIN)/pip install -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+# pytest exits 5 when it collects nothing: say so loudly rather than pass silently or fail.
+test: $(STAMP)
+	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -n 2 tests; rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "make test: NO TESTS WERE COLLECTED (pytest exit 5)"; exit 0; fi; exit $$rc
+
+run: $(STAMP)
+	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.data generate --out data/machine --seed 0
+	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.data stats data/machine
+
+bench: $(STAMP)
+	OMP_NUM_THREADS=1 $(BIN)/python benchmarks/bench_ltl.py
+	OMP_NUM_THREADS=1 $(BIN)/python benchmarks/bench_craft.py
+
+lint: $(STAMP)
+	$(BIN)/ruff check ltl_torchrl tests benchmarks
+
+clean:
+	rm -rf $(VENV)

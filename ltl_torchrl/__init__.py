@@ -1,0 +1,1 @@
+"""ltl_torchrl: grounded semantic parsing into LTL_f on TorchRL."""
