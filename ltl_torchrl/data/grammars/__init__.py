@@ -1,0 +1,1 @@
+"""Grammar data for ``ltl_torchrl.data.grammar``: one module per grammar (RULES, FRESH, PHRASAL)."""

@@ -1,0 +1,350 @@
+"""The demonstration oracle: the shortest action sequence whose trace satisfies a formula.
+
+Breadth-first search over the product of the Craft world and the formula's DFA
+(:func:`ltl_torchrl.ltl.dfa_for`), batched in torch over many problems at once and stepped with
+the world's own :func:`ltl_torchrl.envs.world.step` (the rules exist once, in ``world.py``):
+
+- The frontier is a :class:`~ltl_torchrl.envs.world.World` batch (one row per product state,
+  with its problem and its DFA state). Each depth expands every row by the 5 actions.
+- Letters come from the ``propositions`` the world observes; the DFA transition is looked up in a
+  lazily filled tensor table keyed by ``(DFA state, letter restricted to the atoms the state
+  still mentions)``; only misses go to Python (``DFA.step``).
+- Rows in a state the DFA proves dead are dropped. Duplicates are merged with an int64 key of
+  what the future depends on: problem, robot cell, facing, items picked up (which also fixes
+  the grid, the inventory and the distances), the ``closer_*`` bits the DFA state still
+  mentions, and the DFA state. States seen at an earlier depth are dropped too.
+- Among duplicates a random one survives (its parent and action), and the first depth with an
+  accepting row solves the problem, at a random accepting row; the randomness comes from a
+  seeded ``torch.Generator``, so ties between equally short sequences are broken at random
+  but reproducibly.
+- The path is read back through the stored parents.
+
+A trace is the propositions observed at steps ``0..T`` (step 0 is the start state, SPEC §1).
+Formulas are given *grounded* (``ltl.ground``); the oracle checks exactly what it is given.
+
+Examples:
+    >>> from ltl_torchrl.envs.maps import Map
+    >>> from ltl_torchrl.ltl import ground, parse
+    >>> m = Map(agent=(3, 3), facing="down", objects={"apple": (1, 3)})
+    >>> r = solve(ground(parse("F apple")), m, torch.Generator().manual_seed(0))
+    >>> r.actions
+    ['up', 'use']
+    >>> r.trace[-1]
+    ['apple', 'closer_apple']
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.maps import Map, maps_to_layout
+from ltl_torchrl.ltl import ACTIONS, PROPOSITIONS, Formula, dfa_for, parse
+
+N_ACTIONS = len(ACTIONS)
+N_PROPS = len(PROPOSITIONS)
+_PROP_BITS = 1 << torch.arange(N_PROPS)  # [12] bit of each proposition in a letter code
+_CLOSER_SHIFT = W.N_OBJECTS  # closer_* are the upper 6 bits of a letter code
+ROWS_PER_STEP = 1 << 16  # frontier rows expanded per world.step call (memory bound)
+
+# Dedup key layout (low to high bits): cell 6 | facing 2 | picked items 3 | closer 6 | DFA state
+# 23 | problem 23 (within one search).
+_CELL_BITS, _FACING_BITS, _PICKED_BITS, _CLOSER_BITS, _STATE_BITS = 6, 2, 3, 6, 23
+_STATE_SHIFT = _CELL_BITS + _FACING_BITS + _PICKED_BITS + _CLOSER_BITS
+_PROBLEM_SHIFT = _STATE_SHIFT + _STATE_BITS
+
+
+@dataclass(frozen=True)
+class Solution:
+    """A demonstration found by the oracle.
+
+    ``actions``: names from ``ACTIONS``; ``trace``: the true propositions at steps
+    ``0..len(actions)`` (``PROPOSITIONS`` order), so ``len(trace) == len(actions) + 1``;
+    ``at_start``: the formula already holds on the start state (``actions == []``).
+    """
+
+    actions: list[str]
+    trace: list[list[str]]
+    at_start: bool = False
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+
+def code_to_props(code: int) -> list[str]:
+    """The true proposition names (``PROPOSITIONS`` order) of a 12-bit letter code."""
+    return [p for j, p in enumerate(PROPOSITIONS) if code >> j & 1]
+
+
+def letter_codes(propositions: Tensor) -> Tensor:
+    """``propositions [n, 12]`` bool to int64 letter codes ``[n]`` (bit j = PROPOSITIONS[j])."""
+    return (propositions.long() * _PROP_BITS.to(propositions.device)).sum(1)
+
+
+def _step(world: W.World, action: Tensor) -> tuple[W.World, Tensor]:
+    """One world step; the next worlds and their letter codes."""
+    world, obs = W.step(world, action)
+    return world, letter_codes(obs.propositions)
+
+
+def _take(world: W.World, index: Tensor) -> W.World:
+    return W.World(*(t.index_select(0, index) for t in world))
+
+
+def _cat(worlds: Sequence[W.World]) -> W.World:
+    return W.World(*(torch.cat(ts) for ts in zip(*worlds, strict=True)))
+
+
+class _Product:
+    """Global numbering of the DFA states of several formulas, and their lazy transition table.
+
+    Global state ``g`` stands for ``(formula index, DFA state)``; per state we keep tensors of
+    acceptance, deadness and the letter mask (the propositions the state's obligation still
+    mentions, as a 12-bit code mask). The table maps ``g << 12 | (code & mask[g])`` to the
+    successor's global id.
+    """
+
+    def __init__(self, formulas: Sequence[Formula]):
+        self.dfas = [dfa_for(f) for f in formulas]
+        for f in formulas:
+            unknown = f.atoms().difference(PROPOSITIONS)
+            if unknown:
+                raise ValueError(f"{f}: propositions the world does not observe: {sorted(unknown)}")
+        self._ids: dict[tuple[int, int], int] = {}
+        self._of: list[tuple[int, int]] = []
+        self._accepting: list[bool] = []
+        self._dead: list[bool] = []
+        self._mask: list[int] = []
+        self.initial = torch.tensor([self._id(i, 0) for i in range(len(formulas))])
+        self._keys = torch.empty(0, dtype=torch.int64)  # sorted
+        self._next = torch.empty(0, dtype=torch.int64)
+        self.misses = 0
+        self._refresh()
+
+    def _id(self, formula: int, state: int) -> int:
+        g = self._ids.get((formula, state))
+        if g is None:
+            g = len(self._of)
+            if g >= 1 << _STATE_BITS:
+                raise RuntimeError("too many DFA states for the dedup key")
+            dfa = self.dfas[formula]
+            self._ids[formula, state] = g
+            self._of.append((formula, state))
+            self._accepting.append(dfa.accepting(state))
+            self._dead.append(dfa.dead(state))
+            mask = 0
+            for p in dfa.state_atoms(state) if state else dfa.formula.atoms():
+                mask |= 1 << PROPOSITIONS.index(p)
+            self._mask.append(mask)
+        return g
+
+    def _refresh(self) -> None:
+        self.accepting = torch.tensor(self._accepting, dtype=torch.bool)
+        self.dead = torch.tensor(self._dead, dtype=torch.bool)
+        self.mask = torch.tensor(self._mask, dtype=torch.int64)
+        self.closer_mask = self.mask >> _CLOSER_SHIFT
+
+    def step(self, g: Tensor, code: Tensor) -> Tensor:
+        """Successor global states ``[n]`` of ``g [n]`` on letter codes ``code [n]``."""
+        query = (g << N_PROPS) | (code & self.mask[g])
+        if len(query) == 0:
+            return g.clone()
+        pos = torch.searchsorted(self._keys, query).clamp_(max=max(len(self._keys) - 1, 0))
+        hit = self._keys[pos] == query if len(self._keys) else torch.zeros_like(query, dtype=torch.bool)
+        if not bool(hit.all()):
+            self._learn(torch.unique(query[~hit]))
+            pos = torch.searchsorted(self._keys, query)
+        return self._next[pos]
+
+    def _learn(self, queries: Tensor) -> None:
+        """Compute missing transitions in Python and merge them into the sorted table."""
+        successors = []
+        for q in queries.tolist():
+            formula, state = self._of[q >> N_PROPS]
+            dfa = self.dfas[formula]
+            code, letter = q & ((1 << N_PROPS) - 1), 0
+            for j, i in enumerate(dfa.prop_indices):
+                letter |= (code >> i & 1) << j
+            successors.append(self._id(formula, dfa.step(state, letter)))
+        self.misses += len(successors)
+        keys = torch.cat([self._keys, queries])
+        order = keys.argsort()
+        self._keys = keys[order]
+        self._next = torch.cat([self._next, torch.tensor(successors, dtype=torch.int64)])[order]
+        self._refresh()
+
+
+def _one_per_group(group: Tensor, generator: torch.Generator | None) -> Tensor:
+    """Index of one uniformly random member of each distinct value of ``group [n]``, ordered by
+    value."""
+    perm = torch.randperm(len(group), generator=generator)
+    order = perm[group[perm].argsort(stable=True)]
+    sorted_group = group[order]
+    first = torch.ones_like(sorted_group, dtype=torch.bool)
+    first[1:] = sorted_group[1:] != sorted_group[:-1]
+    return order[first]
+
+
+def _isin_sorted(values: Tensor, sorted_sets: Sequence[Tensor]) -> Tensor:
+    found = torch.zeros_like(values, dtype=torch.bool)
+    for s in sorted_sets:
+        if len(s):
+            pos = torch.searchsorted(s, values).clamp_(max=len(s) - 1)
+            found |= s[pos] == values
+    return found
+
+
+def solve_batch(
+    formulas: Sequence[Formula | str],
+    layouts: Sequence[Map] | tuple[Tensor, Tensor, Tensor],
+    generator: torch.Generator | None = None,
+    horizon: int = W.HORIZON,
+    max_problems: int = 512,
+    stats: dict | None = None,
+) -> list[Solution | None]:
+    """Shortest demonstrations for many ``(grounded formula, start map)`` problems at once.
+
+    Args:
+        formulas: one grounded formula per problem (``Formula`` or infix text).
+        layouts: a list of :class:`~ltl_torchrl.envs.maps.Map`, or the tensors
+            ``(grid [n,7,7], agent [n,2], facing [n])`` of ``world.sample_layout``.
+        generator: source of the tie-breaking randomness (``None``: torch's global one).
+        horizon: longest sequence searched (SPEC §2: 20).
+        max_problems: problems searched together (bounds memory; does not change results).
+        stats: if given, counters ``expanded`` (rows stepped), ``states`` (distinct product
+            states kept) and ``dfa_misses`` are added to it.
+
+    Returns:
+        Per problem, a :class:`Solution` (with ``at_start=True`` and no actions if the formula
+        already holds at step 0), or ``None`` if no sequence of at most ``horizon`` actions
+        satisfies it.
+    """
+    parsed = [parse(f) if isinstance(f, str) else f for f in formulas]
+    if isinstance(layouts, tuple):
+        grid, agent, facing = layouts
+    else:
+        grid, agent, facing = maps_to_layout(list(layouts))
+    n = len(parsed)
+    if grid.shape[0] != n:
+        raise ValueError(f"{n} formulas but {grid.shape[0]} layouts")
+    unique: dict[Formula, int] = {}
+    fidx = torch.tensor([unique.setdefault(f, len(unique)) for f in parsed], dtype=torch.int64)
+    product = _Product(list(unique))
+    counters = {"expanded": 0, "states": 0, "dfa_misses": 0}
+    out: list[Solution | None] = []
+    for lo in range(0, n, max_problems):
+        hi = min(n, lo + max_problems)
+        out += _search(
+            product, fidx[lo:hi], grid[lo:hi], agent[lo:hi], facing[lo:hi], generator, horizon,
+            counters,
+        )
+    counters["dfa_misses"] = product.misses
+    if stats is not None:
+        for k, v in counters.items():
+            stats[k] = stats.get(k, 0) + v
+    return out
+
+
+def solve(
+    formula: Formula | str,
+    layout: Map,
+    generator: torch.Generator | None = None,
+    horizon: int = W.HORIZON,
+) -> Solution | None:
+    """The shortest demonstration of one grounded formula on one map (see :func:`solve_batch`)."""
+    return solve_batch([formula], [layout], generator, horizon)[0]
+
+
+def _search(product, fidx, grid, agent, facing, generator, horizon, counters):
+    """BFS for one batch of problems (see the module docstring)."""
+    n = len(fidx)
+    world, obs = W.start(grid, agent, facing)
+    code0 = letter_codes(obs.propositions)
+    g0 = product.step(product.initial[fidx], code0)
+    results: list[Solution | None] = [None] * n
+    at_start = product.accepting[g0]
+    for p in at_start.nonzero()[:, 0].tolist():
+        results[p] = Solution([], [code_to_props(int(code0[p]))], at_start=True)
+    alive = ~at_start & ~product.dead[g0]
+    rows = alive.nonzero()[:, 0]
+    prob, g = rows, g0[rows]
+    world = _take(world, rows)
+    # per depth: parent row in the previous depth, action taken, letter code observed
+    levels = [(torch.full_like(rows, -1), torch.full_like(rows, -1), code0[rows])]
+    visited = [_key(prob, world, g, product)]
+    visited[0], order = visited[0].sort()
+    prob, g, world = prob[order], g[order], _take(world, order)
+    levels[0] = tuple(t[order] for t in levels[0])
+    counters["states"] += len(prob)
+    solved: list[tuple[int, int, Tensor, Tensor, Tensor]] = []  # (depth, problems, row, act, code)
+    for depth in range(1, horizon + 1):
+        if len(prob) == 0:
+            break
+        parts = []
+        for lo in range(0, len(prob), ROWS_PER_STEP):
+            idx = torch.arange(lo, min(len(prob), lo + ROWS_PER_STEP))
+            parent = idx.repeat_interleave(N_ACTIONS)
+            action = torch.arange(N_ACTIONS).repeat(len(idx))
+            nxt, code = _step(_take(world, parent), action)
+            g_next = product.step(g[parent], code)
+            keep = ~product.dead[g_next]
+            parts.append((parent[keep], action[keep], code[keep], g_next[keep], _take(nxt, keep.nonzero()[:, 0])))
+            counters["expanded"] += len(parent)
+        parent = torch.cat([p[0] for p in parts])
+        action = torch.cat([p[1] for p in parts])
+        code = torch.cat([p[2] for p in parts])
+        g_next = torch.cat([p[3] for p in parts])
+        nxt = _cat([p[4] for p in parts])
+        cand_prob = prob[parent]
+        # problems with an accepting row at this depth are solved, at a random accepting row
+        acc = product.accepting[g_next].nonzero()[:, 0]
+        if len(acc):
+            pick = acc[_one_per_group(cand_prob[acc], generator)]
+            solved.append((depth, cand_prob[pick], parent[pick], action[pick], code[pick]))
+            done = torch.zeros(n, dtype=torch.bool)
+            done[cand_prob[pick]] = True
+            rest = (~done[cand_prob]).nonzero()[:, 0]
+            parent, action, code, g_next, cand_prob = (
+                t[rest] for t in (parent, action, code, g_next, cand_prob)
+            )
+            nxt = _take(nxt, rest)
+        key = _key(cand_prob, nxt, g_next, product)
+        new = (~_isin_sorted(key, visited)).nonzero()[:, 0]
+        keep = new[_one_per_group(key[new], generator)]  # ordered by key
+        prob, g, world = cand_prob[keep], g_next[keep], _take(nxt, keep)
+        levels.append((parent[keep], action[keep], code[keep]))
+        visited.append(key[keep])
+        counters["states"] += len(keep)
+    for depth, problems, row, act, code in solved:
+        actions = [act]
+        codes = [code]
+        for level in range(depth - 1, 0, -1):
+            par, a, c = levels[level]
+            actions.append(a[row])
+            codes.append(c[row])
+            row = par[row]
+        codes.append(levels[0][2][row])
+        actions_t = torch.stack(actions[::-1], 1).tolist()  # [k, depth]
+        codes_t = torch.stack(codes[::-1], 1).tolist()  # [k, depth + 1]
+        for p, a, c in zip(problems.tolist(), actions_t, codes_t, strict=True):
+            results[p] = Solution([ACTIONS[i] for i in a], [code_to_props(x) for x in c])
+    return results
+
+
+def _key(prob: Tensor, world: W.World, g: Tensor, product: _Product) -> Tensor:
+    """The int64 dedup key of product states (see the layout at the top of the module)."""
+    cell = W.flat_cell(world.agent)
+    picked = ((world.inventory > 0).long() << torch.arange(W.N_ITEMS)).sum(1)
+    closer = (world.closer.long() << torch.arange(W.N_OBJECTS)).sum(1) & product.closer_mask[g]
+    return (
+        cell
+        | world.facing << _CELL_BITS
+        | picked << (_CELL_BITS + _FACING_BITS)
+        | closer << (_CELL_BITS + _FACING_BITS + _PICKED_BITS)
+        | g << _STATE_SHIFT
+        | prob << _PROBLEM_SHIFT
+    )

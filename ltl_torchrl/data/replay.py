@@ -1,0 +1,101 @@
+"""Re-simulate demonstrations with the world functions (``envs.world``) to get their traces.
+
+>>> from ltl_torchrl.envs.maps import Map
+>>> m = Map(agent=(3, 3), facing="down", objects={"apple": (1, 3)})
+>>> replay_actions(m, ["up", "use"])
+[[], ['closer_apple'], ['apple', 'closer_apple']]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+
+from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.maps import Map, maps_to_layout
+from ltl_torchrl.ltl import ACTIONS, PROPOSITIONS, accepts_cached, ground, parse
+
+from .io import DatasetError, Demo, parse_command
+
+_ACTION_INDEX = {a: i for i, a in enumerate(ACTIONS)}
+
+
+def replay_many(maps: Sequence[Map], actions: Sequence[Sequence[str]]) -> list[list[list[str]]]:
+    """Traces of many demonstrations at once (one batched world per step).
+
+    Each trace lists, for steps ``0..len(actions)``, the true propositions in ``PROPOSITIONS``
+    order.
+    """
+    n = len(maps)
+    if len(actions) != n:
+        raise ValueError(f"{n} maps but {len(actions)} action sequences")
+    if n == 0:
+        return []
+    try:
+        index = [[_ACTION_INDEX[a] for a in seq] for seq in actions]
+    except KeyError as e:
+        raise ValueError(f"unknown action {e.args[0]!r} (known: {', '.join(ACTIONS)})") from None
+    length = max(len(seq) for seq in index)
+    padded = torch.tensor([seq + [0] * (length - len(seq)) for seq in index], dtype=torch.int64)
+    world, obs = W.start(*maps_to_layout(maps))
+    steps = [obs.propositions]
+    for t in range(length):
+        world, obs = W.step(world, padded[:, t])
+        steps.append(obs.propositions)
+    table = torch.stack(steps, 1).tolist()  # [n, length + 1, 12]
+    return [
+        [[p for p, v in zip(PROPOSITIONS, row, strict=True) if v] for row in table[i][: len(seq) + 1]]
+        for i, seq in enumerate(index)
+    ]
+
+
+def replay_actions(map: Map, actions: Sequence[str]) -> list[list[str]]:
+    """The trace of ``actions`` from ``map``: true propositions at steps ``0..len(actions)``."""
+    return replay_many([map], [actions])[0]
+
+
+def replay(demo: Demo) -> list[list[str]]:
+    """Re-simulate ``demo`` (its map and actions) and return its trace; compare it with
+    ``demo.trace`` to check a stored demonstration."""
+    return replay_actions(demo.map, demo.actions)
+
+
+def check_file(path: str, require_formula: bool = False) -> dict:
+    """Validate a dataset file, re-simulate every demo, and check acceptance.
+
+    Raises :class:`~ltl_torchrl.data.io.DatasetError` (file, line, field) at the first line
+    that does not load, whose stored trace differs from the replay, or whose trace does not
+    satisfy its grounded formula. Returns counts: ``commands``, ``demos``, ``with_formula``
+    and ``satisfied_at_start`` (demos whose formula already holds at step 0; allowed in
+    user files, never produced by the generator).
+    """
+    entries = []
+    with open(path, encoding="utf-8") as f:
+        for number, text in enumerate(f, 1):
+            if text.strip():
+                entries.append((number, parse_command(text, path, number, require_formula)))
+    demos = [(number, c, j, d) for number, c in entries for j, d in enumerate(c.demos)]
+    traces = replay_many([d.map for *_, d in demos], [d.actions for *_, d in demos])
+    at_start = 0
+    for (number, c, j, d), trace in zip(demos, traces, strict=True):
+        for t, (stored, replayed) in enumerate(zip(d.trace, trace, strict=True)):
+            if list(stored) != replayed:
+                raise DatasetError(
+                    path, number, f"demos[{j}].trace[{t}]",
+                    f"stored {list(stored)} but the replay gives {replayed}",
+                )  # fmt: skip
+        if c.formula is not None:
+            grounded = ground(parse(c.formula))
+            if not accepts_cached(grounded, trace):
+                raise DatasetError(
+                    path, number, f"demos[{j}]",
+                    f"the trace does not satisfy the grounded formula of {c.formula!r}",
+                )  # fmt: skip
+            at_start += accepts_cached(grounded, trace[:1])
+    return {
+        "commands": len(entries),
+        "demos": len(demos),
+        "with_formula": sum(c.formula is not None for _, c in entries),
+        "satisfied_at_start": at_start,
+    }

@@ -1,0 +1,354 @@
+"""``CraftTaskEnv``: the Craft world under an LTL_f task, the planner's training env (SPEC §2)."""
+
+from __future__ import annotations
+
+import random
+import warnings
+from collections.abc import Callable, Sequence
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data.tensor_specs import Unbounded
+
+from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.craft import CraftEnv, _rows
+from ltl_torchrl.envs.maps import Map
+from ltl_torchrl.ltl import DFA, Formula, ground
+from ltl_torchrl.ltl.symbols import BASE_ATOMS
+
+FormulaSampler = Callable[[random.Random], Formula]
+
+
+class CraftTaskEnv(CraftEnv):
+    """:class:`~ltl_torchrl.envs.CraftEnv` where each episode carries an LTL_f formula.
+
+    Every row gets a formula (from ``sampler(rng)``, or drawn uniformly from ``formulas``),
+    grounded by default (each base atom ``p`` becomes ``closer_p U p``). The trace of the
+    episode, step 0 included, is read by the formula's DFA one letter per step:
+
+    - reward ``+1`` and ``terminated`` at the first step at which the trace so far satisfies
+      the formula;
+    - reward ``-1`` and ``terminated`` when the DFA proves it can no longer be satisfied, or at
+      the horizon (20 steps) — the horizon is a failure of the task, so it terminates (no
+      bootstrapping); ``truncated`` is also set there, to tell time-outs apart;
+    - reward 0 otherwise.
+
+    New maps always contain the objects the formula names; a row whose formula is already
+    satisfied or already dead at step 0 is redrawn (a new map each attempt, a new formula every
+    ``formula_patience`` attempts when formulas are drawn, at most ``max_redraws`` attempts).
+    Rows reset from given maps (``reset(maps=...)``, ``set_state=True``) are never redrawn.
+
+    Args:
+        sampler (callable, optional): ``sampler(rng: random.Random) -> Formula``.
+
+    Keyword Args:
+        formulas (Formula or sequence of Formula, optional): drawn uniformly instead of a sampler.
+        ground (bool, optional): ground the formulas (default ``True``; pass ``False`` for
+            formulas that are already grounded or that speak of ``closer_*`` directly).
+        max_redraws (int, optional): bound on the redraws of a bad start. Default 30.
+        formula_patience (int, optional): map redraws before a drawn formula is redrawn too
+            (default 3; a formula like ``G apple`` is dead at step 0 on every map).
+        max_formulas (int, optional): bound on the formula registry (default 8192; ``None``:
+            unbounded). Each distinct formula keeps its DFA and table rows for the life of the
+            env (ids must stay valid for data in flight), so once a sampler has produced
+            ``max_formulas`` distinct formulas, episodes draw uniformly from those.
+        **kwargs: :class:`~ltl_torchrl.envs.CraftEnv` arguments (``batch_size``, ``device``,
+            ``horizon``, ``place_prob``, ``one_hot_actions``, ``seed``).
+
+    Keys, in addition to CraftEnv's:
+
+    - ``formula_id`` ``[*B]`` int64 (observation and state): index into ``env.formulas`` (the
+      formula as given) and ``env.task_formulas`` (the one checked: grounded if ``ground``).
+      The planner builds its network from ``env.task_formulas[formula_id]``. The registry
+      lives in the env object: ids are only meaningful for the env (process) that made them.
+    - ``dfa_state`` ``[*B]`` int64 (observation and state): an opaque id of the (formula, DFA
+      state) pair, into the env's transition table.
+
+    Resets: as CraftEnv's, plus ``reset(formulas=[...])`` (one per row, or one per reset row)
+    and ``reset(td, set_state=True)`` honouring ``td["formula_id"]`` when present (ids from
+    :meth:`register`). ``reset(maps=ms, formulas=fs)`` replays a stored task.
+
+    The DFA step is vectorised: a flat transition table over every (formula, state) met so
+    far, indexed by ``row_start[dfa_state] + letter`` (``-1`` = not yet computed). Only the
+    missing entries are computed in Python (from ``DFA.step``); after warm-up a step is pure
+    tensor ops.
+
+    Examples:
+        >>> import torch
+        >>> from ltl_torchrl.envs import CraftTaskEnv, Map
+        >>> from ltl_torchrl.ltl import parse
+        >>> env = CraftTaskEnv(formulas=[parse("F apple")], batch_size=[8], seed=0)
+        >>> td = env.rollout(20, break_when_any_done=False)
+        >>> td["next", "reward"].shape
+        torch.Size([8, 20, 1])
+        >>> env = CraftTaskEnv(formulas=[parse("F apple")])
+        >>> m = Map(agent=(3, 3), facing="down", objects={"apple": (1, 3)})
+        >>> td = env.reset(maps=[m])
+        >>> for a in (1, 4):  # up, use
+        ...     td["action"] = torch.tensor([a])
+        ...     td = env.step(td)["next"]
+        >>> td["reward"].item(), td["terminated"].item()
+        (1.0, True)
+    """
+
+    def __init__(
+        self,
+        sampler: FormulaSampler | None = None,
+        *,
+        formulas: Formula | Sequence[Formula] | None = None,
+        ground: bool = True,
+        max_redraws: int = 30,
+        formula_patience: int = 3,
+        max_formulas: int | None = 8192,
+        **kwargs,
+    ):
+        if isinstance(formulas, Formula):
+            formulas = [formulas]
+        if sampler is not None and formulas is not None:
+            raise ValueError("give a sampler or formulas, not both")
+        self.sampler = sampler
+        self._choices = None if formulas is None else list(formulas)
+        self.ground = ground
+        self.max_redraws = max_redraws
+        self.formula_patience = formula_patience
+        self.max_formulas = max_formulas
+        self.formulas: list[Formula] = []
+        self.task_formulas: list[Formula] = []
+        self._ids: dict[Formula, int] = {}
+        self._redraw_warned = False
+        super().__init__(**kwargs)
+        self._table = _TransitionTable(self._world_device)
+        self._required = torch.zeros(64, W.N_OBJECTS, dtype=torch.bool, device=self._world_device)
+        for f in self._choices or ():
+            self.register(f)
+
+    def _make_specs(self) -> None:
+        super()._make_specs()
+        B, d = self.batch_size, self.device
+        for key in ("formula_id", "dfa_state"):
+            spec = Unbounded(shape=B, dtype=torch.int64, device=d)
+            self.full_observation_spec[key] = spec
+            self.state_spec[key] = spec.clone()
+
+    def _set_seed(self, seed: int | None) -> None:
+        super()._set_seed(seed)
+        self._rng = random.Random(seed)
+
+    # ----------------------------------------------------------------------------------------
+    # formulas
+
+    def register(self, formula: Formula) -> int:
+        """The ``formula_id`` of ``formula`` (added to the registry on first sight)."""
+        fid = self._ids.get(formula)
+        if fid is None:
+            fid = self._ids[formula] = len(self.formulas)
+            task = ground(formula) if self.ground else formula
+            self.formulas.append(formula)
+            self.task_formulas.append(task)
+            self._table.add_formula(DFA(task))
+            atoms = task.atoms()
+            self._required = _room(self._required, fid + 1, False)
+            for k, a in enumerate(BASE_ATOMS):
+                self._required[fid, k] = a in atoms or f"closer_{a}" in atoms
+        return fid
+
+    def _draw_ids(self, k: int) -> torch.Tensor:
+        full = self.max_formulas is not None and len(self.formulas) >= self.max_formulas
+        if self.sampler is not None and full:
+            ids = [self._rng.randrange(len(self.formulas)) for _ in range(k)]
+        elif self.sampler is not None:
+            ids = [self.register(self.sampler(self._rng)) for _ in range(k)]
+        elif self._choices:
+            ids = [self.register(self._rng.choice(self._choices)) for _ in range(k)]
+        else:
+            raise RuntimeError(
+                "CraftTaskEnv has no formula source: pass a sampler or formulas to the "
+                "constructor, or reset(formulas=...)"
+            )
+        return torch.tensor(ids, dtype=torch.int64, device=self._world_device)
+
+    # ----------------------------------------------------------------------------------------
+    # EnvBase API
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        n, nb = tensordict.batch_size.numel(), tensordict.batch_dims
+        world, obs = W.step(self.world_from_tensordict(tensordict), self._action_rows(tensordict))
+        formula_id = _rows(tensordict.get("formula_id"), n, nb)
+        state = self._table.step(
+            _rows(tensordict.get("dfa_state"), n, nb),
+            self._table.letters(formula_id, obs.propositions),
+        )
+        success = self._table.accepting[state]
+        timeout = world.steps >= self.horizon
+        failure = ~success & (self._table.dead[state] | timeout)
+        out = self._to_tensordict(
+            world, obs, tensordict.batch_size, {"formula_id": formula_id, "dfa_state": state}
+        )
+        reward = success.to(torch.float32) - failure.to(torch.float32)
+        out.set("reward", reward.view(*out.batch_size, 1))
+        return self._done_entries(out, success | failure, timeout & failure)
+
+    def _reset(
+        self,
+        tensordict: TensorDictBase | None = None,
+        *,
+        set_state: bool = False,
+        maps: Sequence[Map] | None = None,
+        formulas: Sequence[Formula] | None = None,
+        **kwargs,
+    ) -> TensorDictBase:
+        batch, rows = self._reset_rows(tensordict, maps if maps is not None else formulas)
+        n = batch.numel()
+        k = n if rows is None else rows.numel()
+        given_ids = set_state and tensordict is not None and "formula_id" in tensordict.keys()
+        draw = formulas is None and not given_ids
+        if formulas is not None:
+            formulas = _per_reset_row(formulas, n, rows, "formulas")
+            formula_id = torch.tensor(
+                [self.register(f) for f in formulas], dtype=torch.int64, device=self._world_device
+            )
+        elif given_ids:
+            formula_id = _rows(tensordict.get("formula_id"), n, len(batch))
+            formula_id = formula_id if rows is None else formula_id.index_select(0, rows)
+        else:
+            formula_id = self._draw_ids(k)
+
+        given_map = maps is not None or set_state
+        if given_map:
+            world, obs = self._start_rows(tensordict, batch, rows, set_state, maps, None)
+        else:
+            world, obs = W.sample(k, self._generator, self._required[formula_id], self.place_prob)
+        state = self._start_states(formula_id, obs)
+        if not given_map:
+            world, obs, formula_id, state = self._redraw(world, obs, formula_id, state, draw)
+
+        out = self._merge_rows(
+            tensordict, batch, rows, world, obs, {"formula_id": formula_id, "dfa_state": state}
+        )
+        false = torch.zeros(n, dtype=torch.bool, device=self._world_device)
+        return self._done_entries(out, false, false)
+
+    # ----------------------------------------------------------------------------------------
+    # helpers
+
+    def _start_states(self, formula_id: torch.Tensor, obs: W.Observation) -> torch.Tensor:
+        """DFA states after reading step 0."""
+        t = self._table
+        return t.step(t.initial[formula_id], t.letters(formula_id, obs.propositions))
+
+    def _redraw(self, world, obs, formula_id, state, draw_formulas: bool):
+        """Redraw the rows whose task is decided at step 0 (satisfied or dead)."""
+        t = self._table
+        for attempt in range(1, self.max_redraws + 1):
+            bad = (t.accepting[state] | t.dead[state]).nonzero().squeeze(-1)
+            if bad.numel() == 0:
+                break
+            ids = formula_id[bad]
+            if draw_formulas and attempt % self.formula_patience == 0:
+                ids = self._draw_ids(bad.numel())
+            w, o = W.sample(bad.numel(), self._generator, self._required[ids], self.place_prob)
+            world = W.World(*(x.index_copy(0, bad, y) for x, y in zip(world, w, strict=True)))
+            obs = W.Observation(*(x.index_copy(0, bad, y) for x, y in zip(obs, o, strict=True)))
+            formula_id = formula_id.index_copy(0, bad, ids)
+            state = state.index_copy(0, bad, self._start_states(ids, o))
+        else:
+            if (t.accepting[state] | t.dead[state]).any() and not self._redraw_warned:
+                self._redraw_warned = True
+                warnings.warn(
+                    f"CraftTaskEnv: some episodes start decided after {self.max_redraws} "
+                    "redraws (formula satisfied or unsatisfiable at step 0); keeping them",
+                    stacklevel=3,
+                )
+        return world, obs, formula_id, state
+
+
+def _per_reset_row(values: Sequence, n: int, rows: torch.Tensor | None, what: str) -> list:
+    """``values`` given one per row (``n``) or one per reset row, as a list per reset row."""
+    k = n if rows is None else rows.numel()
+    if len(values) == n and k != n:
+        return [values[i] for i in rows.tolist()]
+    if len(values) != k:
+        raise ValueError(f"got {len(values)} {what} for {k} reset rows of a batch of {n}")
+    return list(values)
+
+
+class _TransitionTable:
+    """Flat, lazily filled transition table over every (formula, DFA state) met so far.
+
+    Global state ``g`` stands for ``(formula, local DFA state)``; its letters occupy
+    ``next[row_start[g] : row_start[g] + 2 ** len(dfa.props)]`` (``-1``: not computed yet).
+    ``weights[f, p]`` is the letter bit of proposition column ``p`` for formula ``f``. Every
+    tensor grows by doubling; entries past the counts are unused.
+    """
+
+    def __init__(self, device: torch.device):
+        self.device = device
+        self.next = torch.full((1 << 12,), -1, dtype=torch.int32, device=device)
+        self.size = 0  # used entries of `next`
+        self.row_start = torch.zeros(64, dtype=torch.int64, device=device)
+        self.accepting = torch.zeros(64, dtype=torch.bool, device=device)
+        self.dead = torch.zeros(64, dtype=torch.bool, device=device)
+        self.weights = torch.zeros(64, W.N_PROPOSITIONS, dtype=torch.int64, device=device)
+        self.initial = torch.zeros(64, dtype=torch.int64, device=device)
+        self._dfas: list = []
+        self._global: dict[tuple[int, int], int] = {}
+        self._local: list[tuple[int, int]] = []  # global state -> (formula, local state)
+
+    def add_formula(self, dfa) -> None:
+        f = len(self._dfas)
+        self._dfas.append(dfa)
+        self.weights = _room(self.weights, f + 1, 0)
+        self.initial = _room(self.initial, f + 1, 0)
+        for j, col in enumerate(dfa.prop_indices):
+            if col >= 0:  # propositions outside PROPOSITIONS are never true in Craft
+                self.weights[f, col] = 1 << j
+        self.initial[f] = self._state(f, dfa.initial)
+
+    def _state(self, f: int, local: int) -> int:
+        g = self._global.get((f, local))
+        if g is None:
+            dfa = self._dfas[f]
+            g = self._global[(f, local)] = len(self._local)
+            self._local.append((f, local))
+            width = 1 << len(dfa.props)
+            self.next = _room(self.next, self.size + width, -1)
+            self.row_start = _room(self.row_start, g + 1, 0)
+            self.accepting = _room(self.accepting, g + 1, False)
+            self.dead = _room(self.dead, g + 1, False)
+            self.row_start[g] = self.size
+            self.accepting[g] = dfa.accepting(local)
+            self.dead[g] = dfa.dead(local)
+            self.size += width
+        return g
+
+    @property
+    def num_states(self) -> int:
+        return len(self._local)
+
+    def letters(self, formula_id: torch.Tensor, propositions: torch.Tensor) -> torch.Tensor:
+        """The letter ``[n]`` of each row's propositions ``[n, 12]`` for its formula's DFA."""
+        weights = self.weights.index_select(0, formula_id)
+        return (weights * propositions).sum(1)
+
+    def step(self, state: torch.Tensor, letter: torch.Tensor) -> torch.Tensor:
+        """Next global states ``[n]`` int64; fills the missing table entries first."""
+        index = self.row_start.index_select(0, state) + letter
+        nxt = self.next.index_select(0, index)
+        missing = nxt < 0
+        if missing.any():
+            pairs = torch.stack([state[missing], letter[missing]], 1).unique(dim=0)
+            for g, letter_ in pairs.tolist():
+                f, local = self._local[g]
+                target = self._state(f, self._dfas[f].step(local, letter_))
+                self.next[int(self.row_start[g]) + letter_] = target
+            nxt = self.next.index_select(0, index)
+        return nxt.to(torch.int64)
+
+
+def _room(x: torch.Tensor, size: int, fill) -> torch.Tensor:
+    """``x`` with at least ``size`` rows (capacity doubling, new rows ``fill``)."""
+    if size <= x.shape[0]:
+        return x
+    grown = x.new_full((max(size, 2 * x.shape[0]), *x.shape[1:]), fill)
+    grown[: x.shape[0]] = x
+    return grown

@@ -1,0 +1,654 @@
+"""The compositional recurrent planner of Kuo, Katz & Barbu (2020), batched over different trees.
+
+The network is assembled per formula from its (grounded) syntax tree (SPEC §4): one module per
+node type (each of the 12 propositions, each operator of
+:data:`~ltl_torchrl.envs.formula_tensors.NODE_VOCAB`), weights shared across occurrences, a
+recurrent state per tree node. Per node and step, as in the released code::
+
+    enc    = relu(W_obs[k] · obs + b_obs[k])                       # [Ho]   Ho = obs_hidden
+    kids   = W_comb[k] · [out_c1, out_c2] + b_comb[k]              # [S]    operators only,
+                                                                    #        children of step t
+    x      = [enc, kids, out_parent(t-1)]                          #        (atoms: [enc, parent])
+    h      = GRUCell[k](x, h(t-1))                                  # [G]    G = rnn_hidden
+    out    = W_out[k] · h + b_out[k]                                # [S]    S = out_state
+
+Children are computed before their parents; the root's ``h`` is the *embedding* that a shared
+actor head (``Linear(G, 5)``) and critic head (``Linear(G, 1)``) read.
+
+Batching. Rows of a batch carry different trees, padded to ``M`` nodes (the post-order tensors of
+:func:`~ltl_torchrl.envs.formula_tensors.tree_tensors`). Per-type parameters are stacked along a
+leading type axis ``K``. One step is a number of tensor operations that depends on the node types
+and tree heights present, never on the number of rows or nodes:
+
+1. the observation encoding and its GRU input projection are computed once per distinct
+   (type, row) pair, one matmul pair per type, and gathered per node (a type occurring several
+   times in a tree, such as ``U`` after grounding, is encoded once);
+2. the valid nodes are sorted by ``(height, type)``; every level of the batch is one slice and
+   every (level, type) group a contiguous sub-slice, run with that type's weights;
+3. the GRU gate arithmetic runs once per level; out-states are written into a buffer that the
+   next levels gather their children from.
+
+Two execution modes, as TorchRL's ``LSTMModule``: *sequential* (one step, any batch shape; used by
+collectors and for values from stored states) and *recurrent* (``[N, T]`` tensordicts unrolled
+over ``T`` from the state stored at ``t = 0``, resetting where ``is_init``; used by losses).
+Select with :class:`torchrl.modules.set_recurrent_mode` or ``default_recurrent_mode``.
+
+TensorDict keys (see also ``docs/design.md``):
+
+- read: ``window [*, 8, 5, 5]``, ``inventory [*, 3]``, ``facing [*, 4]``, the ``("formula", ...)``
+  entries, ``is_init [*, 1]``, and the recurrent state ``planner_hidden [*, M, G]`` and
+  ``planner_out [*, M, S]`` (zeros where ``is_init``; absent means zeros);
+- written: ``planner_embedding [*, G]``, ``("next", "planner_hidden")`` and
+  ``("next", "planner_out")``; the heads add ``logits [*, 5]``, ``action``, ``action_log_prob``
+  and ``state_value [*, 1]``.
+
+Example:
+    >>> net = CompositionalPlanner()
+    >>> actor_critic = make_planner_actor_critic(net, max_nodes=32)
+    >>> primer = actor_critic.make_tensordict_primer()              # append to the task env
+    >>> policy = actor_critic.get_policy_operator()                 # for collectors
+    >>> critic = actor_critic.get_value_operator()                  # for A2CLoss / GAE
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import torch
+import torch.nn.functional as F
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
+from torch import Tensor, nn
+from torch.distributions import Categorical
+from torchrl.data import Unbounded
+from torchrl.modules import (
+    ActorValueOperator,
+    OneHotCategorical,
+    ProbabilisticActor,
+    ValueOperator,
+    recurrent_mode,
+)
+
+from ltl_torchrl.envs.formula_tensors import ARITY, FORMULA_KEY, NODE_VOCAB
+
+__all__ = [
+    "EMBED_KEY",
+    "HIDDEN_KEY",
+    "OBS_DIM",
+    "OBS_KEYS",
+    "OUT_KEY",
+    "CompositionalPlanner",
+    "PlannerActorCritic",
+    "PlannerConfig",
+    "PlannerTrunk",
+    "flatten_observation",
+    "load_planner",
+    "make_planner_actor_critic",
+    "save_planner",
+]
+
+OBS_KEYS = ("window", "inventory", "facing")
+OBS_DIM = 8 * 5 * 5 + 3 + 4
+HIDDEN_KEY = "planner_hidden"
+OUT_KEY = "planner_out"
+EMBED_KEY = "planner_embedding"
+_TREE_FIELDS = ("op", "children", "parent", "height", "num_nodes")
+
+
+def flatten_observation(window: Tensor, inventory: Tensor, facing: Tensor) -> Tensor:
+    """``[*, 8, 5, 5] + [*, 3] + [*, 4] -> [*, 207]`` float (the planner's observation)."""
+    return torch.cat(
+        [window.flatten(-3).float(), inventory.float(), facing.float()], dim=-1
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannerConfig:
+    """Architecture of the planner; stored with its weights (:func:`save_planner`).
+
+    ``detach_state`` cuts gradients through the recurrent state between steps (the released
+    code detaches the GRU hidden state); off by default: full back-propagation through time.
+    """
+
+    obs_dim: int = OBS_DIM
+    obs_hidden: int = 64
+    rnn_hidden: int = 64
+    out_state: int = 32
+    num_actions: int = 5
+    node_vocab: tuple[str, ...] = NODE_VOCAB
+    detach_state: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["node_vocab"] = list(self.node_vocab)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> PlannerConfig:
+        unknown = set(d) - {f.name for f in dataclasses.fields(cls)}
+        if unknown:
+            raise ValueError(f"unknown planner_config fields {sorted(unknown)}")
+        d = dict(d)
+        if "node_vocab" in d:
+            d["node_vocab"] = tuple(d["node_vocab"])
+        return cls(**d)
+
+    def architecture(self) -> dict[str, Any]:
+        """The fields that decide parameter shapes and meaning (all but ``detach_state``)."""
+        d = self.to_dict()
+        d.pop("detach_state")
+        return d
+
+
+class _Schedule:
+    """Where every valid node of an ``[N, M]`` batch of trees goes in one planner step.
+
+    Nodes are sorted by ``(height, type)``: ``idx [n]`` are their flat indices ``row * M + pos``,
+    ``levels`` a list of ``(start, end, [(type, start, end), ...])`` slices of that order.
+    ``child_pos [n, 2]`` / ``parent_flat [n]`` locate children (in the sorted order, ``n`` = none)
+    and parents (flat, ``N * M`` = none); ``root_pos [N]`` is each row's root in sorted order and
+    ``inv [N * M]`` each flat node's sorted position (``n`` for padding). The distinct
+    (type, row) pairs, sorted by type into ``pair_groups``, have rows ``pair_row``;
+    ``node_pair [n]`` is each node's pair.
+    """
+
+    def __init__(self, op: Tensor, children: Tensor, parent: Tensor, height: Tensor,
+                 num_nodes: Tensor, num_types: int):
+        n_rows, m = op.shape
+        k = num_types
+        flat_size = n_rows * m
+        pad_key = m * k
+        key = torch.where(op >= 0, height * k + op, pad_key).reshape(-1)
+        perm = torch.sort(key, stable=True).indices
+        counts = torch.bincount(key, minlength=pad_key + 1).tolist()  # host sync
+        n = flat_size - counts[pad_key]
+        levels: list[tuple[int, int, list[tuple[int, int, int]]]] = []
+        start = 0
+        for h in range(m):
+            groups = []
+            level_start = start
+            for t in range(k):
+                c = counts[h * k + t]
+                if c:
+                    groups.append((t, start, start + c))
+                    start += c
+            if groups:
+                levels.append((level_start, start, groups))
+            if start == n:
+                break
+        dev = op.device
+        idx = perm[:n]
+        row = torch.div(idx, m, rounding_mode="floor")
+        inv = torch.empty_like(perm)
+        inv[perm] = torch.arange(flat_size, device=dev)
+        inv = inv.clamp_(max=n)  # padding nodes -> the zero row
+        ch = children.reshape(-1, 2)[idx]
+        ch_flat = (row * m).unsqueeze(1) + ch.clamp(min=0)
+        par = parent.reshape(-1)[idx]
+        op_s = op.reshape(-1)[idx]
+        # distinct (type, row) pairs, type-major: the observation encoding is per pair
+        pairs, self.node_pair = torch.unique(op_s * n_rows + row, return_inverse=True)
+        pair_type = torch.div(pairs, n_rows, rounding_mode="floor")
+        self.pair_row = pairs - pair_type * n_rows
+        self.pair_groups = []
+        start = 0
+        for t, c in enumerate(torch.bincount(pair_type, minlength=k).tolist()):  # host sync
+            if c:
+                self.pair_groups.append((t, start, start + c))
+                start += c
+        self.n = n
+        self.idx = idx
+        self.inv = inv
+        self.levels = levels
+        self.child_pos = torch.where(ch >= 0, inv[ch_flat], n)
+        self.parent_flat = torch.where(par >= 0, row * m + par, flat_size)
+        self.root_pos = inv[torch.arange(n_rows, device=dev) * m + num_nodes - 1]
+        self.shape = (n_rows, m)
+
+
+class CompositionalPlanner(nn.Module):
+    """The planner network: per-node-type modules, stacked along a leading type axis ``K``.
+
+    Args:
+        config: a :class:`PlannerConfig`; keyword arguments override its fields
+            (``CompositionalPlanner(obs_hidden=32)``).
+        device: where the parameters live.
+
+    Parameters (``K`` node types, ``K_op`` of them operators, which come last in the vocabulary):
+    ``obs_weight [K, Ho, D]``, ``obs_bias [K, Ho]``, ``gru_w_obs [K, 3G, Ho]``,
+    ``gru_w_parent [K, 3G, S]``, ``gru_w_child [K_op, 3G, S]``, ``gru_b_ih``/``gru_b_hh [K, 3G]``,
+    ``gru_w_hh [K, 3G, G]``, ``combine_weight [K_op, S, 2S]`` (unary operators use the first
+    ``S`` columns; the rest stay zero), ``combine_bias [K_op, S]``, ``out_weight [K, S, G]``,
+    ``out_bias [K, S]``; ``actor`` ``Linear(G, A)`` and ``critic`` ``Linear(G, 1)``. The GRU
+    input of type ``k`` is ``[enc, kids, parent]`` with ``W_ih = [gru_w_obs[k], gru_w_child[k],
+    gru_w_parent[k]]`` in PyTorch's ``(r, z, n)`` gate layout. Initialisation follows the released
+    code: PyTorch defaults for the linear layers, orthogonal GRU weights with zero biases, and
+    an orthogonal actor head with gain 0.01.
+    """
+
+    def __init__(self, config: PlannerConfig | None = None, *,
+                 device: torch.device | str | None = None, **overrides: Any):
+        super().__init__()
+        config = dataclasses.replace(config or PlannerConfig(), **overrides)
+        self.config = config
+        vocab = config.node_vocab
+        arity = [ARITY[t] for t in vocab]
+        n_atoms = sum(a == 0 for a in arity)
+        if any(a != 0 for a in arity[:n_atoms]) or any(a == 0 for a in arity[n_atoms:]):
+            raise ValueError(f"node_vocab must list atoms before operators, got {vocab}")
+        self.arity = arity
+        self.op_offset = n_atoms
+        k, k_op = len(vocab), len(vocab) - n_atoms
+        d, ho = config.obs_dim, config.obs_hidden
+        g, s = config.rnn_hidden, config.out_state
+
+        def p(*shape: int) -> nn.Parameter:
+            return nn.Parameter(torch.empty(*shape, device=device))
+
+        self.obs_weight, self.obs_bias = p(k, ho, d), p(k, ho)
+        self.gru_w_obs, self.gru_w_parent, self.gru_w_child = p(k, 3 * g, ho), p(k, 3 * g, s), \
+            p(k_op, 3 * g, s)
+        self.gru_b_ih, self.gru_w_hh, self.gru_b_hh = p(k, 3 * g), p(k, 3 * g, g), p(k, 3 * g)
+        self.combine_weight, self.combine_bias = p(k_op, s, 2 * s), p(k_op, s)
+        self.out_weight, self.out_bias = p(k, s, g), p(k, s)
+        self.actor = nn.Linear(g, config.num_actions, device=device)
+        self.critic = nn.Linear(g, 1, device=device)
+        self.reset_parameters()
+
+    # ------------------------------------------------------------------ parameters
+    @torch.no_grad()
+    def reset_parameters(self) -> None:
+        c = self.config
+        s, g = c.out_state, c.rnn_hidden
+        dev = self.obs_weight.device
+        for k, a in enumerate(self.arity):
+            lin = nn.Linear(c.obs_dim, c.obs_hidden, device=dev)
+            self.obs_weight[k].copy_(lin.weight)
+            self.obs_bias[k].copy_(lin.bias)
+            w_ih = torch.empty(3 * g, c.obs_hidden + s * (2 if a else 1), device=dev)
+            nn.init.orthogonal_(w_ih)
+            self.gru_w_obs[k].copy_(w_ih[:, : c.obs_hidden])
+            self.gru_w_parent[k].copy_(w_ih[:, -s:])
+            nn.init.orthogonal_(self.gru_w_hh[k])
+            if a:
+                ko = k - self.op_offset
+                self.gru_w_child[ko].copy_(w_ih[:, c.obs_hidden: c.obs_hidden + s])
+                comb = nn.Linear(a * s, s, device=dev)
+                self.combine_weight[ko].zero_()
+                self.combine_weight[ko, :, : a * s].copy_(comb.weight)
+                self.combine_bias[ko].copy_(comb.bias)
+            out = nn.Linear(g, s, device=dev)
+            self.out_weight[k].copy_(out.weight)
+            self.out_bias[k].copy_(out.bias)
+        self.gru_b_ih.zero_()
+        self.gru_b_hh.zero_()
+        nn.init.orthogonal_(self.actor.weight, gain=0.01)
+        self.actor.bias.zero_()
+        self.critic.reset_parameters()
+
+    def get_extra_state(self) -> dict[str, Any]:
+        return {"planner_config": self.config.to_dict()}
+
+    def set_extra_state(self, state: Any) -> None:
+        if isinstance(state, Mapping) and "planner_config" in state:
+            _check_config(PlannerConfig.from_dict(state["planner_config"]), self.config)
+
+    def load_state_dict(self, state_dict: Mapping[str, Any], strict: bool = True,
+                        assign: bool = False):
+        """As :meth:`torch.nn.Module.load_state_dict`, after checking the architecture.
+
+        Raises:
+            ValueError: if the stored ``planner_config`` or a parameter shape disagrees with this
+                planner (nothing is loaded then).
+        """
+        extra = state_dict.get("_extra_state")
+        if isinstance(extra, Mapping) and "planner_config" in extra:
+            _check_config(PlannerConfig.from_dict(extra["planner_config"]), self.config)
+        own = self.state_dict()
+        bad = [
+            f"{name}: stored {tuple(v.shape)}, planner has {tuple(own[name].shape)}"
+            for name, v in state_dict.items()
+            if name in own and isinstance(v, Tensor) and v.shape != own[name].shape
+        ]
+        if bad:
+            raise ValueError(
+                "state_dict is from a planner with another architecture "
+                f"(this one: {self.config.architecture()}); mismatched parameters: "
+                + "; ".join(bad)
+            )
+        return super().load_state_dict(state_dict, strict=strict, assign=assign)
+
+    # ------------------------------------------------------------------ computation
+    @property
+    def device(self) -> torch.device:
+        return self.obs_weight.device
+
+    def obs_gates(self, obs: Tensor, sched: _Schedule) -> Tensor:
+        """The GRU input gates from the observation, per node: ``[N, D] -> [n, 3G]``.
+
+        ``gru_w_obs[k] · relu(obs_weight[k] · obs + obs_bias[k]) + gru_b_ih[k]``, computed once
+        per distinct (type, row) pair, one matmul pair per node type.
+        """
+        parts = []
+        for k, lo, hi in sched.pair_groups:
+            rows = obs.index_select(0, sched.pair_row[lo:hi])
+            enc = torch.relu(F.linear(rows, self.obs_weight[k], self.obs_bias[k]))
+            parts.append(F.linear(enc, self.gru_w_obs[k], self.gru_b_ih[k]))
+        gates = torch.cat(parts) if len(parts) > 1 else parts[0]
+        return gates.index_select(0, sched.node_pair)
+
+    def schedule(self, op: Tensor, children: Tensor, parent: Tensor, height: Tensor,
+                 num_nodes: Tensor) -> _Schedule:
+        """The evaluation order of a batch of trees (reusable while the trees do not change)."""
+        return _Schedule(op, children, parent, height, num_nodes, len(self.arity))
+
+    def step(self, obs: Tensor, sched: _Schedule, hidden: Tensor | None = None,
+             out: Tensor | None = None, is_init: Tensor | None = None
+             ) -> tuple[Tensor, Tensor, Tensor]:
+        """One step for ``N`` rows.
+
+        Args:
+            obs: ``[N, D]`` flattened observations (:func:`flatten_observation`).
+            sched: the rows' trees, from :meth:`schedule`.
+            hidden, out: the state after the previous step, ``[N, M, G]`` and ``[N, M, S]``
+                (``None``: zeros).
+            is_init: ``[N]`` or ``[N, 1]`` bool; the state of those rows is zeroed first.
+
+        Returns:
+            ``(embedding [N, G], hidden [N, M, G], out [N, M, S])``.
+        """
+        c = self.config
+        g, s = c.rnn_hidden, c.out_state
+        n_rows, m = sched.shape
+        if hidden is None:
+            hidden = obs.new_zeros(n_rows, m, g)
+        if out is None:
+            out = obs.new_zeros(n_rows, m, s)
+        if is_init is not None:
+            keep = ~is_init.reshape(n_rows, 1, 1)
+            hidden = torch.where(keep, hidden, 0.0)
+            out = torch.where(keep, out, 0.0)
+        if c.detach_state:
+            hidden, out = hidden.detach(), out.detach()
+        n = sched.n
+        h_prev = hidden.reshape(n_rows * m, g).index_select(0, sched.idx)  # [n, G]
+        out_prev = torch.cat([out.reshape(n_rows * m, s), out.new_zeros(1, s)])
+        par = out_prev.index_select(0, sched.parent_flat)  # [n, S]  parent out-state at t-1
+        gi_obs = self.obs_gates(obs, sched)  # [n, 3G]
+        out_buf = obs.new_zeros(n + 1, s)  # out-states of step t, sorted order; row n = zeros
+        hs = []
+        for a, b, groups in sched.levels:
+            gi_parts, gh_parts = [], []
+            for k, lo, hi in groups:
+                gi = torch.addmm(gi_obs[lo:hi], par[lo:hi], self.gru_w_parent[k].t())
+                if self.arity[k]:
+                    ko = k - self.op_offset
+                    kids = out_buf.index_select(0, sched.child_pos[lo:hi].reshape(-1))
+                    kids = kids.view(hi - lo, 2 * s)
+                    comb = F.linear(kids, self.combine_weight[ko], self.combine_bias[ko])
+                    gi = torch.addmm(gi, comb, self.gru_w_child[ko].t())
+                gi_parts.append(gi)
+                gh_parts.append(F.linear(h_prev[lo:hi], self.gru_w_hh[k], self.gru_b_hh[k]))
+            gi = torch.cat(gi_parts) if len(gi_parts) > 1 else gi_parts[0]
+            gh = torch.cat(gh_parts) if len(gh_parts) > 1 else gh_parts[0]
+            i_r, i_z, i_n = gi.chunk(3, dim=1)
+            h_r, h_z, h_n = gh.chunk(3, dim=1)
+            r = torch.sigmoid(i_r + h_r)
+            z = torch.sigmoid(i_z + h_z)
+            cand = torch.tanh(i_n + r * h_n)
+            h_new = cand + z * (h_prev[a:b] - cand)  # (1 - z) * cand + z * h
+            outs = [
+                F.linear(h_new[lo - a: hi - a], self.out_weight[k], self.out_bias[k])
+                for k, lo, hi in groups
+            ]
+            out_buf[a:b] = torch.cat(outs) if len(outs) > 1 else outs[0]
+            hs.append(h_new)
+        h_buf = torch.cat([*hs, obs.new_zeros(1, g)])  # row n = zeros, for padding
+        new_hidden = h_buf.index_select(0, sched.inv).view(n_rows, m, g)
+        new_out = out_buf.index_select(0, sched.inv).view(n_rows, m, s)
+        return h_buf.index_select(0, sched.root_pos), new_hidden, new_out
+
+    def heads(self, embedding: Tensor) -> tuple[Tensor, Tensor]:
+        """``(logits [*, A], state_value [*, 1])`` from root embeddings ``[*, G]``."""
+        return self.actor(embedding), self.critic(embedding)
+
+    def unroll(self, obs: Tensor, tree: Mapping[str, Tensor], hidden: Tensor | None = None,
+               out: Tensor | None = None, is_init: Tensor | None = None,
+               return_states: bool = True) -> tuple[Tensor, Tensor | None, Tensor | None]:
+        """Sequence mode: unroll over ``T`` from the state before step 0.
+
+        Args:
+            obs: ``[N, T, D]`` flattened observations.
+            tree: the ``"formula"`` fields, each ``[N, T, ...]``.
+            hidden, out: state before step 0, ``[N, M, G]`` / ``[N, M, S]`` (``None``: zeros).
+            is_init: ``[N, T]`` (or ``[N, T, 1]``) bool; the state is zeroed where set.
+            return_states: also return the state after every step.
+
+        Returns:
+            ``embedding [N, T, G]`` and, if ``return_states``, ``hidden [N, T, M, G]`` and
+            ``out [N, T, M, S]`` (the state *after* each step, i.e. the ``("next", ...)`` state).
+        """
+        n_rows, t_len = obs.shape[:2]
+        if is_init is not None:
+            is_init = is_init.reshape(n_rows, t_len)
+        fields = [tree[f] for f in _TREE_FIELDS]
+        embs, hs, os_ = [], [], []
+        sched = None
+        prev = None
+        for t in range(t_len):
+            cur = [f[:, t] for f in fields]
+            if sched is None or not all(torch.equal(x, y) for x, y in zip(cur, prev, strict=True)):
+                sched = self.schedule(*cur)
+            prev = cur
+            emb, hidden, out = self.step(
+                obs[:, t], sched, hidden, out, None if is_init is None else is_init[:, t]
+            )
+            embs.append(emb)
+            if return_states:
+                hs.append(hidden)
+                os_.append(out)
+        emb = torch.stack(embs, 1)
+        if not return_states:
+            return emb, None, None
+        return emb, torch.stack(hs, 1), torch.stack(os_, 1)
+
+    def forward(self, obs: Tensor, tree: Mapping[str, Tensor], hidden: Tensor | None = None,
+                out: Tensor | None = None, is_init: Tensor | None = None
+                ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """One step on plain tensors: ``(logits [N, A], value [N, 1], hidden, out)``.
+
+        ``obs [N, D]``, ``tree`` the ``"formula"`` fields ``[N, ...]``; see :meth:`step`.
+        """
+        sched = self.schedule(*(tree[f] for f in _TREE_FIELDS))
+        emb, hidden, out = self.step(obs, sched, hidden, out, is_init)
+        logits, value = self.heads(emb)
+        return logits, value, hidden, out
+
+
+def _check_config(stored: PlannerConfig, own: PlannerConfig) -> None:
+    a, b = stored.architecture(), own.architecture()
+    diff = {k: (a[k], b[k]) for k in a if a[k] != b[k]}
+    if diff:
+        detail = ", ".join(f"{k}: stored {x!r} vs planner {y!r}" for k, (x, y) in diff.items())
+        raise ValueError(f"planner weights are from another architecture ({detail})")
+
+
+# ---------------------------------------------------------------------- TensorDict modules
+class PlannerTrunk(TensorDictModuleBase):
+    """The planner as a TensorDict module: observation, trees and state in; embedding and
+    next state out (keys in the module docstring). Heads are separate modules
+    (:func:`make_planner_actor_critic`).
+
+    Args:
+        net: the :class:`CompositionalPlanner`.
+        max_nodes: ``M``, the node padding of the env's ``"formula"`` entries (for the primer).
+        default_recurrent_mode: mode when no :class:`~torchrl.modules.set_recurrent_mode` is
+            active (``False``: one step per call).
+    """
+
+    def __init__(self, net: CompositionalPlanner, max_nodes: int,
+                 default_recurrent_mode: bool = False):
+        super().__init__()
+        self.net = net
+        self.max_nodes = max_nodes
+        self._recurrent_mode = default_recurrent_mode
+        self.in_keys = [*OBS_KEYS, *((FORMULA_KEY, f) for f in _TREE_FIELDS), HIDDEN_KEY,
+                        OUT_KEY, "is_init"]
+        self.out_keys = [EMBED_KEY, ("next", HIDDEN_KEY), ("next", OUT_KEY)]
+
+    @property
+    def recurrent_mode(self) -> bool:
+        rm = recurrent_mode()
+        return bool(self._recurrent_mode) if rm is None else rm
+
+    def make_tensordict_primer(self):
+        """A :class:`~torchrl.envs.TensorDictPrimer` declaring the recurrent state to the env."""
+        from torchrl.envs import TensorDictPrimer
+
+        c = self.net.config
+        return TensorDictPrimer(
+            {
+                HIDDEN_KEY: Unbounded(shape=(self.max_nodes, c.rnn_hidden)),
+                OUT_KEY: Unbounded(shape=(self.max_nodes, c.out_state)),
+            },
+            expand_specs=True,
+        )
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        if self.recurrent_mode:
+            return self._forward_sequence(tensordict)
+        return self._forward_step(tensordict)
+
+    def _inputs(self, td: TensorDictBase, lead: int):
+        """Inputs flattened to ``lead`` leading dims taken from ``td.batch_size``."""
+        nb = td.batch_dims
+        shape = td.batch_size[:nb - lead + 1].numel(), *td.batch_size[nb - lead + 1:]
+
+        def get(key):
+            x = td.get(key, None)
+            return None if x is None else x.reshape(*shape, *x.shape[nb:])
+
+        obs = flatten_observation(*(get(k) for k in OBS_KEYS))
+        tree = {f: get((FORMULA_KEY, f)) for f in _TREE_FIELDS}
+        hidden, out, is_init = get(HIDDEN_KEY), get(OUT_KEY), get("is_init")
+        if hidden is not None and is_init is None:
+            raise KeyError("PlannerTrunk needs 'is_init' (add torchrl.envs.InitTracker to the env)")
+        return obs, tree, hidden, out, is_init
+
+    def _forward_step(self, td: TensorDictBase) -> TensorDictBase:
+        obs, tree, hidden, out, is_init = self._inputs(td, lead=1)
+        sched = self.net.schedule(*(tree[f] for f in _TREE_FIELDS))
+        emb, hidden, out = self.net.step(obs, sched, hidden, out, is_init)
+        b = td.batch_size
+        td.set(EMBED_KEY, emb.reshape(*b, -1))
+        td.set(("next", HIDDEN_KEY), hidden.reshape(*b, *hidden.shape[1:]))
+        td.set(("next", OUT_KEY), out.reshape(*b, *out.shape[1:]))
+        return td
+
+    def _forward_sequence(self, td: TensorDictBase) -> TensorDictBase:
+        if td.batch_dims == 0:
+            raise ValueError("recurrent mode needs a tensordict with a time dimension")
+        squeeze = td.batch_dims == 1
+        view = td.unsqueeze(0) if squeeze else td
+        obs, tree, hidden, out, is_init = self._inputs(view, lead=2)
+        emb, hs, os_ = self.net.unroll(
+            obs, tree,
+            None if hidden is None else hidden[:, 0],
+            None if out is None else out[:, 0],
+            is_init,
+        )
+        b = td.batch_size
+        td.set(EMBED_KEY, emb.reshape(*b, -1))
+        td.set(("next", HIDDEN_KEY), hs.reshape(*b, *hs.shape[2:]))
+        td.set(("next", OUT_KEY), os_.reshape(*b, *os_.shape[2:]))
+        return td
+
+
+class PlannerActorCritic(ActorValueOperator):
+    """:class:`ActorValueOperator` of the planner: trunk, policy head, value head.
+
+    Differs from the base class in :meth:`get_value_operator`, whose output is only
+    ``state_value``: it leaves the stored recurrent state alone, and under
+    ``GAE(..., skip_existing=True)`` it is skipped when values are already present (the
+    step-by-step value workaround of ``docs``/torchrl notes).
+    """
+
+    @property
+    def trunk(self) -> PlannerTrunk:
+        return self.module[0]
+
+    def make_tensordict_primer(self):
+        """The trunk's primer (:meth:`PlannerTrunk.make_tensordict_primer`)."""
+        return self.trunk.make_tensordict_primer()
+
+    def get_value_operator(self) -> TensorDictSequential:
+        return TensorDictSequential(self.module[0], self.module[2],
+                                    selected_out_keys=["state_value"])
+
+
+def make_planner_actor_critic(net: CompositionalPlanner, max_nodes: int,
+                              action: str = "categorical", action_spec=None,
+                              default_recurrent_mode: bool = False) -> PlannerActorCritic:
+    """Trunk + policy head + value head as a TorchRL :class:`ActorValueOperator`.
+
+    Args:
+        net: the planner network (its ``actor``/``critic`` layers become the heads).
+        max_nodes: ``M`` of the env's formula tensors.
+        action: ``"categorical"`` (``action [*]`` int64, CraftEnv's default) or ``"one_hot"``
+            (``action [*, 5]``, for ``CraftEnv(one_hot_actions=True)``).
+        action_spec: the env's action spec (optional).
+
+    ``.get_policy_operator()`` is a :class:`ProbabilisticActor` writing ``logits``, ``action``
+    and ``action_log_prob`` (and the next recurrent state); ``.get_value_operator()`` writes
+    ``state_value``. Append ``.make_tensordict_primer()`` to the env.
+    """
+    dists = {"categorical": Categorical, "one_hot": OneHotCategorical}
+    if action not in dists:
+        raise ValueError(f"action must be one of {sorted(dists)}, got {action!r}")
+    trunk = PlannerTrunk(net, max_nodes, default_recurrent_mode=default_recurrent_mode)
+    policy = ProbabilisticActor(
+        TensorDictModule(net.actor, in_keys=[EMBED_KEY], out_keys=["logits"]),
+        in_keys=["logits"],
+        out_keys=["action"],
+        spec=action_spec,
+        distribution_class=dists[action],
+        return_log_prob=True,
+    )
+    value = ValueOperator(net.critic, in_keys=[EMBED_KEY])
+    return PlannerActorCritic(trunk, policy, value)
+
+
+# ---------------------------------------------------------------------- checkpoints
+def save_planner(net: CompositionalPlanner, path: str | Path, **extra: Any) -> None:
+    """Write ``{"planner_config", "state_dict", **extra}`` to ``path`` (``torch.save``)."""
+    torch.save({"planner_config": net.config.to_dict(), "state_dict": net.state_dict(), **extra},
+               path)
+
+
+def load_planner(path: str | Path, map_location: torch.device | str | None = "cpu",
+                 expected: PlannerConfig | Mapping[str, Any] | None = None
+                 ) -> CompositionalPlanner:
+    """Rebuild a planner from :func:`save_planner`'s file.
+
+    Args:
+        expected: if given, the architecture the caller needs; a different stored one raises.
+
+    Raises:
+        ValueError: the file has no ``planner_config`` or its architecture differs from
+            ``expected``.
+    """
+    ckpt = torch.load(path, map_location=map_location, weights_only=True)
+    if not isinstance(ckpt, Mapping) or "planner_config" not in ckpt:
+        raise ValueError(f"{path} is not a planner checkpoint (no 'planner_config' entry)")
+    config = PlannerConfig.from_dict(ckpt["planner_config"])
+    if expected is not None:
+        if not isinstance(expected, PlannerConfig):
+            expected = PlannerConfig.from_dict(expected)
+        _check_config(config, expected)
+    net = CompositionalPlanner(config, device=map_location)
+    net.load_state_dict(ckpt["state_dict"])
+    return net
+
