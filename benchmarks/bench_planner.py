@@ -2,7 +2,8 @@
 
 Both runs do the same work: every formula is stepped ``--steps`` times (inference, no grad), the
 tree schedule rebuilt each step as in a collector. Rates are formula-steps per second, measured in
-one process on one thread.
+one process on one thread, best of ``--rounds`` alternating rounds. A last line times the
+training-style sequence mode (``[batch, steps]``, forward and backward).
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_planner.py [--batch 256] [--steps 20]
 """
@@ -41,6 +42,7 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=256)
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--rounds", type=int, default=3, help="alternating timing rounds")
     args = ap.parse_args()
     torch.set_num_threads(1)
     torch.manual_seed(args.seed)
@@ -63,12 +65,28 @@ def main() -> None:
     run(net, obs, batched, 2)  # warm-up
     run(net, obs, single[:8], 2)
 
-    t0 = time.perf_counter()
-    run(net, obs, batches([forms]), args.steps)
-    t_batched = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    run(net, obs, single, args.steps)
-    t_single = time.perf_counter() - t0
+    # alternate the two modes; the best round of each (the machine may be shared)
+    t_batched = t_single = float("inf")
+    for _ in range(args.rounds):
+        t0 = time.perf_counter()
+        run(net, obs, batches([forms]), args.steps)
+        t_batched = min(t_batched, time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        run(net, obs, batches([[f] for f in forms]), args.steps)
+        t_single = min(t_single, time.perf_counter() - t0)
+
+    # training-style: sequence mode over [batch, steps] with autograd, forward + backward
+    f = batched[0]
+    tree_seq = {k: f[k].unsqueeze(1).expand(f[k].shape[0], args.steps, *f[k].shape[1:])
+                for k in TREE}
+    obs_seq = obs.unsqueeze(1).expand(-1, args.steps, -1)
+    t_train = float("inf")
+    for _ in range(args.rounds):
+        t0 = time.perf_counter()
+        emb, _, _ = net.unroll(obs_seq, tree_seq, return_states=False)
+        logits, value = net.heads(emb)
+        (logits.logsumexp(-1).sum() + value.sum()).backward()
+        t_train = min(t_train, time.perf_counter() - t0)
 
     work = args.batch * args.steps
     sizes = [f.size for f in forms]
@@ -79,6 +97,8 @@ def main() -> None:
     print(f"one by one (batch 1):  {work / t_single:10.0f} formula-steps/s "
           f"({1e3 * t_single / work:.2f} ms per step)")
     print(f"speed-up: {t_single / t_batched:.1f}x   (torch threads: {torch.get_num_threads()})")
+    print(f"sequence mode [{args.batch}, {args.steps}] forward+backward: "
+          f"{work / t_train:10.0f} formula-steps/s")
 
 
 if __name__ == "__main__":

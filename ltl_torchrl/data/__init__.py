@@ -10,8 +10,24 @@ True
 Command line: ``python -m ltl_torchrl.data {generate,stats,check} ...`` (``--help``).
 """
 
-from .dataset import PAPER_STATS, VARIANTS, Dataset, assign_splits, dataset_stats, generate, stats_table
-from .grammar import MACHINE_GRAMMAR, OPEN_GRAMMAR, Grammar, Production, Sample, load_grammar, tokenize
+from .dataset import (
+    PAPER_STATS,
+    VARIANTS,
+    Dataset,
+    assign_splits,
+    dataset_stats,
+    generate,
+    stats_table,
+)
+from .grammar import (
+    MACHINE_GRAMMAR,
+    OPEN_GRAMMAR,
+    Grammar,
+    Production,
+    Sample,
+    load_grammar,
+    tokenize,
+)
 from .io import (
     SPLITS,
     Command,
@@ -22,12 +38,13 @@ from .io import (
     parse_command,
     write_commands,
 )
-from .oracle import Solution, solve, solve_batch
+from .oracle import Solution, TransitionCache, solve, solve_batch
 from .replay import check_file, replay, replay_actions, replay_many
 
 __all__ = [
     "MACHINE_GRAMMAR", "OPEN_GRAMMAR", "PAPER_STATS", "SPLITS", "VARIANTS", "Command", "Dataset",
-    "DatasetError", "Demo", "Grammar", "Production", "Sample", "Solution", "assign_splits",
+    "DatasetError", "Demo", "Grammar", "Production", "Sample", "Solution", "TransitionCache",
+    "assign_splits",
     "check_file", "dataset_stats", "generate", "load_commands", "load_dataset", "load_grammar",
     "parse_command", "replay", "replay_actions", "replay_many", "solve", "solve_batch",
     "stats_table", "tokenize", "write_commands",

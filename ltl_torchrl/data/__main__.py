@@ -84,13 +84,18 @@ def _check(args) -> None:
         print(
             f"{path}: OK: {r['commands']} commands ({r['with_formula']} with a formula), "
             f"{r['demos']} demos replay to their traces and satisfy their formulas"
-            + (f"; {r['satisfied_at_start']} already satisfied at step 0"
-               if r["satisfied_at_start"] else "")  # fmt: skip
+            + (
+                f"; {r['satisfied_at_start']} already satisfied at step 0"
+                if r["satisfied_at_start"]
+                else ""
+            )  # fmt: skip
         )
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m ltl_torchrl.data", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m ltl_torchrl.data", description=__doc__.split("\n")[0]
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     g = sub.add_parser("generate", help="generate the machine dataset into a directory")
     g.add_argument("--out", required=True, help="output directory")

@@ -40,11 +40,12 @@ from ltl_torchrl.ltl import BASE_ATOMS, CLASSES, PAPER_CLASS_COUNTS, accepts_cac
 
 from .grammar import load_grammar, tokenize
 from .io import SPLITS, Command, Demo, write_commands, write_json
-from .oracle import solve_batch
+from .oracle import TransitionCache, solve_batch
 
 VARIANTS = ("machine", "open")
 SPLIT_FRACTIONS = {"train": 0.70, "val": 0.15, "test": 0.15}
 DEFAULT_MAX_TRIES = 30  # maps drawn for one command before it is replaced
+SHORTFALL_TOLERANCE = 0.05  # a split may end this much below its size rather than share formulas
 PAPER_STATS = {  # paper §5 / Table 1, the 1,000 machine-generated commands
     "num_commands": 1000,
     "classes": dict(PAPER_CLASS_COUNTS),
@@ -133,12 +134,15 @@ def generate(
     bar = tqdm(total=num_commands, desc=f"{variant} commands", unit="cmd", disable=not progress)
     pending = list(range(num_commands))
     rounds = 0
+    cache = TransitionCache()  # DFA transitions learnt in one round serve the next ones
     while pending:
         rounds += 1
         rows = [i for i in pending for _ in range(demos - len(slots[i].demos))]
         required = torch.tensor([slots[i].required for i in rows], dtype=torch.bool)
         layout = W.sample_layout(len(rows), map_gen, required=required)
-        found = solve_batch([slots[i].formula for i in rows], layout, oracle_gen, horizon)
+        found = solve_batch(
+            [slots[i].formula for i in rows], layout, oracle_gen, horizon, cache=cache
+        )
         maps = layout_to_maps(*layout)
         counts["maps_drawn"] += len(rows)
         for i, m, sol in zip(rows, maps, found, strict=True):
@@ -185,7 +189,9 @@ def generate(
         disjoint_phrasings = variant == "open"
     phrasings = [s.sample.phrasing for s in slots] if disjoint_phrasings else None
     assignment, split_report = assign_splits([c.formula for c in commands], rng, phrasings)
-    splits = {name: [c for c, a in zip(commands, assignment, strict=True) if a == name] for name in SPLITS}
+    splits = {
+        name: [c for c, a in zip(commands, assignment, strict=True) if a == name] for name in SPLITS
+    }
 
     stats = {
         "seed": seed,
@@ -230,14 +236,16 @@ def assign_splits(
     the connected components of "shares a formula or a phrasing"). Groups are visited in a
     random order and each goes to the first of test, val that still has room for all of it,
     else to train. If test or val is still short, it is topped up from train: with phrasings,
-    first with whole formula groups whose phrasings are least shared with the rest of train;
-    then, only if needed, with part of a formula group (the one overlap this function allows).
+    with whole formula groups whose phrasings are least shared with the rest of train. A split
+    may end up to ``SHORTFALL_TOLERANCE`` (5%) below its size; beyond that (a formula so
+    frequent that the split cannot be filled otherwise) part of a formula group is moved, the
+    one overlap this function allows (and reports).
 
     Returns the assignment and a report: distinct test formulas, how many of them also occur in
     train or val, and the same for val against train.
     """
     n = len(formulas)
-    size = {s: round(n * fractions[s]) for s in ("val", "test")}
+    size = {s: int(n * fractions[s] + 0.5) for s in ("val", "test")}
     size["train"] = n - size["val"] - size["test"]
     by_formula: dict[str, list[int]] = {}
     for i, f in enumerate(formulas):
@@ -259,7 +267,9 @@ def assign_splits(
     for name in ("test", "val"):
         if room[name] and phrasings is not None:
             room[name] = _top_up_by_phrasing(name, room[name], split, by_formula, phrasings, rng)
-        if room[name]:  # forced: part of the largest formula group still in train
+        if room[name] > SHORTFALL_TOLERANCE * size[name]:
+            # forced: the formulas left in train come in groups too big for the room, so part
+            # of the largest group moves (the overlap this function allows, and reports)
             groups = [[i for i in g if split[i] == "train"] for g in by_formula.values()]
             groups.sort(key=len, reverse=True)
             for group in groups:
@@ -292,22 +302,36 @@ def _components(formulas: Sequence[str], phrasings: Sequence[tuple]) -> list[lis
 
 
 def _top_up_by_phrasing(name, room, split, by_formula, phrasings, rng) -> int:
-    """Move whole formula groups from train to ``name``, least-shared phrasings first."""
-    train_count = Counter(phrasings[i] for i in range(len(split)) if split[i] == "train")
-    candidates = []
-    for group in by_formula.values():
-        if all(split[i] == "train" for i in group) and len(group) <= room:
-            own = Counter(phrasings[i] for i in group)
-            shared = sum(1 for p in own if train_count[p] > own[p])  # phrasings left in train
-            candidates.append((shared, rng.random(), group))
-    candidates.sort(key=lambda c: (c[0], c[1]))
-    for _, _, group in candidates:
-        if len(group) <= room:
-            for i in group:
-                split[i] = name
-            room -= len(group)
-            if not room:
-                break
+    """Move whole formula groups from train to ``name``, greedily: each step moves the group
+    that fits and adds the fewest ``name`` commands whose phrasing is still in train (net of
+    the ``name`` commands whose phrasing it takes out of train); ties at random."""
+    train = Counter(phrasings[i] for i in range(len(split)) if split[i] == "train")
+    held = Counter(phrasings[i] for i in range(len(split)) if split[i] == name)
+    groups = [g for g in by_formula.values() if all(split[i] == "train" for i in g)]
+    order = {id(g): rng.random() for g in groups}
+    while room and groups:
+        best, best_cost = None, None
+        for g in groups:
+            if len(g) > room:
+                continue
+            own = Counter(phrasings[i] for i in g)
+            cost = 0
+            for p, k in own.items():
+                if train[p] > k:
+                    cost += k  # these commands' phrasing stays in train
+                else:
+                    cost -= held[p]  # p leaves train: the held commands with p become unseen
+            key = (cost, order[id(g)])
+            if best_cost is None or key < best_cost:
+                best, best_cost = g, key
+        if best is None:
+            break
+        groups.remove(best)
+        for i in best:
+            split[i] = name
+            train[phrasings[i]] -= 1
+            held[phrasings[i]] += 1
+        room -= len(best)
     return room
 
 
@@ -341,7 +365,8 @@ def dataset_stats(splits: dict[str, list[Command]]) -> dict:
         "num_commands": len(commands),
         "num_demos": len(demo_lengths),
         "splits": {s: len(splits.get(s, [])) for s in SPLITS},
-        "classes": {c: classes[c] for c in CLASSES} | ({"none": classes[None]} if classes[None] else {}),
+        "classes": {c: classes[c] for c in CLASSES}
+        | ({"none": classes[None]} if classes[None] else {}),
         "classes_by_split": {
             s: {c: sum(1 for x in splits.get(s, []) if x.cls == c) for c in CLASSES} for s in SPLITS
         },
@@ -375,5 +400,7 @@ def stats_table(stats: dict) -> str:
         f"({stats['lexicon_size_paper_style']}) | {PAPER_STATS['lexicon_size']} |"
     )
     sp = stats["splits"]
-    rows.append(f"| train / val / test | {sp['train']} / {sp['val']} / {sp['test']} | 700 / 150 / 150 |")
+    rows.append(
+        f"| train / val / test | {sp['train']} / {sp['val']} / {sp['test']} | 700 / 150 / 150 |"
+    )
     return "\n".join(rows)

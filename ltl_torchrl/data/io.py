@@ -152,13 +152,13 @@ def load_commands(
         for number, text in enumerate(f, 1):
             if not text.strip():
                 continue
-            commands.append(
-                parse_command(text, path, number, require_formula, replay_missing)
-            )
+            commands.append(parse_command(text, path, number, require_formula, replay_missing))
     return commands
 
 
-def load_dataset(directory: str | os.PathLike, require_formula: bool = True) -> dict[str, list[Command]]:
+def load_dataset(
+    directory: str | os.PathLike, require_formula: bool = True
+) -> dict[str, list[Command]]:
     """The ``{train,val,test}.jsonl`` files of a generated dataset directory."""
     out = {}
     for split in SPLITS:

@@ -1,18 +1,21 @@
 """The demonstration oracle: the shortest action sequence whose trace satisfies a formula.
 
-Breadth-first search over the product of the Craft world and the formula's DFA
-(:func:`ltl_torchrl.ltl.dfa_for`), batched in torch over many problems at once and stepped with
-the world's own :func:`ltl_torchrl.envs.world.step` (the rules exist once, in ``world.py``):
+Breadth-first search over the product of the Craft world and the formula's automaton, batched
+in torch over many problems at once and stepped with the world's own
+:func:`ltl_torchrl.envs.world.step` (the rules exist once, in ``world.py``):
 
+- The automaton of a formula is the product of the DFAs (:func:`ltl_torchrl.ltl.dfa_for`) of its
+  top-level ``&``/``|`` components (the whole formula when it has ``!`` or ``X``), see
+  :class:`TransitionCache`.
 - The frontier is a :class:`~ltl_torchrl.envs.world.World` batch (one row per product state,
-  with its problem and its DFA state). Each depth expands every row by the 5 actions.
-- Letters come from the ``propositions`` the world observes; the DFA transition is looked up in a
-  lazily filled tensor table keyed by ``(DFA state, letter restricted to the atoms the state
-  still mentions)``; only misses go to Python (``DFA.step``).
-- Rows in a state the DFA proves dead are dropped. Duplicates are merged with an int64 key of
+  with its problem and its automaton state). Each depth expands every row by the 5 actions.
+- Letters come from the ``propositions`` the world observes; transitions are looked up in a
+  lazily filled tensor table keyed by ``(automaton state, letter restricted to the atoms the
+  state still mentions)``; only misses go to Python (``DFA.step``).
+- Rows in a state the automaton proves dead are dropped. Duplicates are merged with an int64 key of
   what the future depends on: problem, robot cell, facing, items picked up (which also fixes
-  the grid, the inventory and the distances), the ``closer_*`` bits the DFA state still
-  mentions, and the DFA state. States seen at an earlier depth are dropped too.
+  the grid, the inventory and the distances), the ``closer_*`` bits the automaton state still
+  mentions, and the automaton state. States seen at an earlier depth are dropped too.
 - Among duplicates a random one survives (its parent and action), and the first depth with an
   accepting row solves the problem, at a random accepting row; the randomness comes from a
   seeded ``torch.Generator``, so ties between equally short sequences are broken at random
@@ -51,8 +54,8 @@ _PROP_BITS = 1 << torch.arange(N_PROPS)  # [12] bit of each proposition in a let
 _CLOSER_SHIFT = W.N_OBJECTS  # closer_* are the upper 6 bits of a letter code
 ROWS_PER_STEP = 1 << 16  # frontier rows expanded per world.step call (memory bound)
 
-# Dedup key layout (low to high bits): cell 6 | facing 2 | picked items 3 | closer 6 | DFA state
-# 23 | problem 23 (within one search).
+# Dedup key layout (low to high bits): cell 6 | facing 2 | picked items 3 | closer 6 |
+# automaton state 23 | problem (within one search) up to 23.
 _CELL_BITS, _FACING_BITS, _PICKED_BITS, _CLOSER_BITS, _STATE_BITS = 6, 2, 3, 6, 23
 _STATE_SHIFT = _CELL_BITS + _FACING_BITS + _PICKED_BITS + _CLOSER_BITS
 _PROBLEM_SHIFT = _STATE_SHIFT + _STATE_BITS
@@ -70,9 +73,6 @@ class Solution:
     actions: list[str]
     trace: list[list[str]]
     at_start: bool = False
-
-    def __len__(self) -> int:
-        return len(self.actions)
 
 
 def code_to_props(code: int) -> list[str]:
@@ -99,54 +99,133 @@ def _cat(worlds: Sequence[W.World]) -> W.World:
     return W.World(*(torch.cat(ts) for ts in zip(*worlds, strict=True)))
 
 
-class _Product:
-    """Global numbering of the DFA states of several formulas, and their lazy transition table.
+def _split_boolean(f: Formula) -> tuple[list[Formula], tuple]:
+    """The top-level ``&``/``|`` structure of ``f``: its components (maximal subformulas of
+    another kind, each once) and a tree ``("&" | "|", left, right)`` / ``("c", index)``."""
+    components: list[Formula] = []
 
-    Global state ``g`` stands for ``(formula index, DFA state)``; per state we keep tensors of
-    acceptance, deadness and the letter mask (the propositions the state's obligation still
-    mentions, as a 12-bit code mask). The table maps ``g << 12 | (code & mask[g])`` to the
-    successor's global id.
+    def walk(g: Formula):
+        if g.op in ("&", "|"):
+            return (g.op, walk(g.children[0]), walk(g.children[1]))
+        if g not in components:
+            components.append(g)
+        return ("c", components.index(g))
+
+    return components, walk(f)
+
+
+def _evaluate(tree: tuple, values: Sequence[bool]) -> bool:
+    if tree[0] == "c":
+        return values[tree[1]]
+    left, right = _evaluate(tree[1], values), _evaluate(tree[2], values)
+    return (left and right) if tree[0] == "&" else (left or right)
+
+
+class _Formula:
+    """A formula as a Boolean combination of component DFAs (one component when the formula
+    has ``!`` or ``X``, where deadness does not compose)."""
+
+    def __init__(self, f: Formula):
+        positive = all(g.op not in ("!", "X") for g in f.subformulas())
+        components, self.tree = _split_boolean(f) if positive else ([f], ("c", 0))
+        self.dfas = [dfa_for(c) for c in components]
+        self.decomposed = positive
+
+    def accepting(self, states: tuple[int, ...]) -> bool:
+        return _evaluate(
+            self.tree, [d.accepting(s) for d, s in zip(self.dfas, states, strict=True)]
+        )
+
+    def dead(self, states: tuple[int, ...]) -> bool:
+        # Without ! and X every obligation other than `false` holds on the one-letter all-true
+        # trace, so live components can be satisfied together: the combination is live iff
+        # its monotone Boolean function holds of the components' liveness.
+        live = [not d.dead(s) for d, s in zip(self.dfas, states, strict=True)]
+        return not _evaluate(self.tree, live) if self.decomposed else not live[0]
+
+    def mask(self, states: tuple[int, ...]) -> int:
+        mask = 0
+        for d, s in zip(self.dfas, states, strict=True):
+            for p in d.state_atoms(s) if s else d.formula.atoms():
+                mask |= 1 << PROPOSITIONS.index(p)
+        return mask
+
+    def step(self, states: tuple[int, ...], code: int) -> tuple[int, ...]:
+        out = []
+        for d, s in zip(self.dfas, states, strict=True):
+            letter = 0
+            for j, i in enumerate(d.prop_indices):
+                letter |= (code >> i & 1) << j
+            out.append(d.step(s, letter))
+        return tuple(out)
+
+
+class TransitionCache:
+    """Global numbering of the automaton states of many formulas, and their lazy transition
+    table.
+
+    A formula's automaton is the product of the DFAs (``ltl.dfa_for``) of its top-level
+    ``&``/``|`` components, so the costly progression runs on small automata shared between
+    formulas (``G F tree`` occurs in many) and the product only combines their states. Global
+    state ``g`` stands for ``(formula, tuple of component states)``; per state we keep tensors
+    of acceptance, deadness and the letter mask (the propositions the state's obligations still
+    mention, as a 12-bit code mask). The table maps ``g << 12 | (code & mask[g])`` to the
+    successor's global id; a miss is computed once in Python. Pass one cache to several
+    :func:`solve_batch` calls (as the dataset generator does) to reuse what is learnt.
     """
 
-    def __init__(self, formulas: Sequence[Formula]):
-        self.dfas = [dfa_for(f) for f in formulas]
-        for f in formulas:
-            unknown = f.atoms().difference(PROPOSITIONS)
-            if unknown:
-                raise ValueError(f"{f}: propositions the world does not observe: {sorted(unknown)}")
-        self._ids: dict[tuple[int, int], int] = {}
-        self._of: list[tuple[int, int]] = []
-        self._accepting: list[bool] = []
-        self._dead: list[bool] = []
-        self._mask: list[int] = []
-        self.initial = torch.tensor([self._id(i, 0) for i in range(len(formulas))])
+    def __init__(self):
+        self._formulas: list[_Formula] = []
+        self._formula_ids: dict[Formula, int] = {}
+        self._ids: dict[tuple[int, tuple[int, ...]], int] = {}
+        self._of: list[tuple[int, tuple[int, ...]]] = []
+        self._new: list[tuple[bool, bool, int]] = []  # registered since the last _refresh
+        self.accepting = torch.empty(0, dtype=torch.bool)
+        self.dead = torch.empty(0, dtype=torch.bool)
+        self.mask = torch.empty(0, dtype=torch.int64)
+        self.closer_mask = torch.empty(0, dtype=torch.int64)
         self._keys = torch.empty(0, dtype=torch.int64)  # sorted
         self._next = torch.empty(0, dtype=torch.int64)
         self.misses = 0
-        self._refresh()
 
-    def _id(self, formula: int, state: int) -> int:
-        g = self._ids.get((formula, state))
+    def initial(self, formulas: Sequence[Formula]) -> Tensor:
+        """Global ids of the initial states of ``formulas`` (registering new formulas)."""
+        out = []
+        for f in formulas:
+            i = self._formula_ids.get(f)
+            if i is None:
+                unknown = f.atoms().difference(PROPOSITIONS)
+                if unknown:
+                    raise ValueError(
+                        f"{f}: propositions the world does not observe: {sorted(unknown)}"
+                    )
+                i = self._formula_ids[f] = len(self._formulas)
+                self._formulas.append(_Formula(f))
+            out.append(self._id(i, (0,) * len(self._formulas[i].dfas)))
+        self._refresh()
+        return torch.tensor(out, dtype=torch.int64)
+
+    def _id(self, formula: int, states: tuple[int, ...]) -> int:
+        g = self._ids.get((formula, states))
         if g is None:
             g = len(self._of)
             if g >= 1 << _STATE_BITS:
-                raise RuntimeError("too many DFA states for the dedup key")
-            dfa = self.dfas[formula]
-            self._ids[formula, state] = g
-            self._of.append((formula, state))
-            self._accepting.append(dfa.accepting(state))
-            self._dead.append(dfa.dead(state))
-            mask = 0
-            for p in dfa.state_atoms(state) if state else dfa.formula.atoms():
-                mask |= 1 << PROPOSITIONS.index(p)
-            self._mask.append(mask)
+                raise RuntimeError("too many automaton states for the dedup key")
+            f = self._formulas[formula]
+            self._ids[formula, states] = g
+            self._of.append((formula, states))
+            self._new.append((f.accepting(states), f.dead(states), f.mask(states)))
         return g
 
     def _refresh(self) -> None:
-        self.accepting = torch.tensor(self._accepting, dtype=torch.bool)
-        self.dead = torch.tensor(self._dead, dtype=torch.bool)
-        self.mask = torch.tensor(self._mask, dtype=torch.int64)
-        self.closer_mask = self.mask >> _CLOSER_SHIFT
+        if self._new:
+            acc, dead, mask = zip(*self._new, strict=True)
+            self._new = []
+            self.accepting = torch.cat([self.accepting, torch.tensor(acc, dtype=torch.bool)])
+            self.dead = torch.cat([self.dead, torch.tensor(dead, dtype=torch.bool)])
+            mask = torch.tensor(mask, dtype=torch.int64)
+            self.mask = torch.cat([self.mask, mask])
+            self.closer_mask = torch.cat([self.closer_mask, mask >> _CLOSER_SHIFT])
 
     def step(self, g: Tensor, code: Tensor) -> Tensor:
         """Successor global states ``[n]`` of ``g [n]`` on letter codes ``code [n]``."""
@@ -154,7 +233,11 @@ class _Product:
         if len(query) == 0:
             return g.clone()
         pos = torch.searchsorted(self._keys, query).clamp_(max=max(len(self._keys) - 1, 0))
-        hit = self._keys[pos] == query if len(self._keys) else torch.zeros_like(query, dtype=torch.bool)
+        hit = (
+            self._keys[pos] == query
+            if len(self._keys)
+            else torch.zeros_like(query, dtype=torch.bool)
+        )
         if not bool(hit.all()):
             self._learn(torch.unique(query[~hit]))
             pos = torch.searchsorted(self._keys, query)
@@ -163,18 +246,19 @@ class _Product:
     def _learn(self, queries: Tensor) -> None:
         """Compute missing transitions in Python and merge them into the sorted table."""
         successors = []
+        low = (1 << N_PROPS) - 1
         for q in queries.tolist():
-            formula, state = self._of[q >> N_PROPS]
-            dfa = self.dfas[formula]
-            code, letter = q & ((1 << N_PROPS) - 1), 0
-            for j, i in enumerate(dfa.prop_indices):
-                letter |= (code >> i & 1) << j
-            successors.append(self._id(formula, dfa.step(state, letter)))
+            formula, states = self._of[q >> N_PROPS]
+            successors.append(self._id(formula, self._formulas[formula].step(states, q & low)))
         self.misses += len(successors)
-        keys = torch.cat([self._keys, queries])
-        order = keys.argsort()
-        self._keys = keys[order]
-        self._next = torch.cat([self._next, torch.tensor(successors, dtype=torch.int64)])[order]
+        # merge the sorted new queries into the sorted table (they are disjoint from it)
+        at_new = torch.searchsorted(self._keys, queries) + torch.arange(len(queries))
+        at_old = torch.searchsorted(queries, self._keys) + torch.arange(len(self._keys))
+        keys = torch.empty(len(self._keys) + len(queries), dtype=torch.int64)
+        nxt = torch.empty_like(keys)
+        keys[at_new], keys[at_old] = queries, self._keys
+        nxt[at_new], nxt[at_old] = torch.tensor(successors, dtype=torch.int64), self._next
+        self._keys, self._next = keys, nxt
         self._refresh()
 
 
@@ -205,6 +289,7 @@ def solve_batch(
     horizon: int = W.HORIZON,
     max_problems: int = 512,
     stats: dict | None = None,
+    cache: TransitionCache | None = None,
 ) -> list[Solution | None]:
     """Shortest demonstrations for many ``(grounded formula, start map)`` problems at once.
 
@@ -214,15 +299,19 @@ def solve_batch(
             ``(grid [n,7,7], agent [n,2], facing [n])`` of ``world.sample_layout``.
         generator: source of the tie-breaking randomness (``None``: torch's global one).
         horizon: longest sequence searched (SPEC §2: 20).
-        max_problems: problems searched together (bounds memory; does not change results).
+        max_problems: problems searched together (bounds memory). The lengths found do not
+            depend on it; which of several equally short sequences is returned may.
         stats: if given, counters ``expanded`` (rows stepped), ``states`` (distinct product
             states kept) and ``dfa_misses`` are added to it.
+        cache: a :class:`TransitionCache` to reuse across calls (default: a fresh one).
 
     Returns:
         Per problem, a :class:`Solution` (with ``at_start=True`` and no actions if the formula
         already holds at step 0), or ``None`` if no sequence of at most ``horizon`` actions
         satisfies it.
     """
+    if not 0 < max_problems <= 1 << (63 - _PROBLEM_SHIFT):
+        raise ValueError(f"max_problems must be in 1..{1 << (63 - _PROBLEM_SHIFT)}")
     parsed = [parse(f) if isinstance(f, str) else f for f in formulas]
     if isinstance(layouts, tuple):
         grid, agent, facing = layouts
@@ -231,18 +320,24 @@ def solve_batch(
     n = len(parsed)
     if grid.shape[0] != n:
         raise ValueError(f"{n} formulas but {grid.shape[0]} layouts")
-    unique: dict[Formula, int] = {}
-    fidx = torch.tensor([unique.setdefault(f, len(unique)) for f in parsed], dtype=torch.int64)
-    product = _Product(list(unique))
+    product = TransitionCache() if cache is None else cache
+    initial = product.initial(parsed)
+    misses = product.misses
     counters = {"expanded": 0, "states": 0, "dfa_misses": 0}
     out: list[Solution | None] = []
     for lo in range(0, n, max_problems):
         hi = min(n, lo + max_problems)
         out += _search(
-            product, fidx[lo:hi], grid[lo:hi], agent[lo:hi], facing[lo:hi], generator, horizon,
+            product,
+            initial[lo:hi],
+            grid[lo:hi],
+            agent[lo:hi],
+            facing[lo:hi],
+            generator,
+            horizon,
             counters,
         )
-    counters["dfa_misses"] = product.misses
+    counters["dfa_misses"] = product.misses - misses
     if stats is not None:
         for k, v in counters.items():
             stats[k] = stats.get(k, 0) + v
@@ -259,12 +354,12 @@ def solve(
     return solve_batch([formula], [layout], generator, horizon)[0]
 
 
-def _search(product, fidx, grid, agent, facing, generator, horizon, counters):
+def _search(product, initial, grid, agent, facing, generator, horizon, counters):
     """BFS for one batch of problems (see the module docstring)."""
-    n = len(fidx)
+    n = len(initial)
     world, obs = W.start(grid, agent, facing)
     code0 = letter_codes(obs.propositions)
-    g0 = product.step(product.initial[fidx], code0)
+    g0 = product.step(initial, code0)
     results: list[Solution | None] = [None] * n
     at_start = product.accepting[g0]
     for p in at_start.nonzero()[:, 0].tolist():
@@ -284,22 +379,21 @@ def _search(product, fidx, grid, agent, facing, generator, horizon, counters):
     for depth in range(1, horizon + 1):
         if len(prob) == 0:
             break
-        parts = []
+        parts, chunks = [], []
         for lo in range(0, len(prob), ROWS_PER_STEP):
             idx = torch.arange(lo, min(len(prob), lo + ROWS_PER_STEP))
             parent = idx.repeat_interleave(N_ACTIONS)
             action = torch.arange(N_ACTIONS).repeat(len(idx))
             nxt, code = _step(_take(world, parent), action)
             g_next = product.step(g[parent], code)
-            keep = ~product.dead[g_next]
-            parts.append((parent[keep], action[keep], code[keep], g_next[keep], _take(nxt, keep.nonzero()[:, 0])))
+            live = (~product.dead[g_next]).nonzero()[:, 0]
+            key = _key(prob[parent[live]], _take_key_fields(nxt, live), g_next[live], product)
+            parts.append((parent[live], action[live], code[live], g_next[live], key))
+            chunks.append((nxt, live))
             counters["expanded"] += len(parent)
-        parent = torch.cat([p[0] for p in parts])
-        action = torch.cat([p[1] for p in parts])
-        code = torch.cat([p[2] for p in parts])
-        g_next = torch.cat([p[3] for p in parts])
-        nxt = _cat([p[4] for p in parts])
+        parent, action, code, g_next, key = (torch.cat(ts) for ts in zip(*parts, strict=True))
         cand_prob = prob[parent]
+        cand = torch.arange(len(parent))  # position among the live candidates of this depth
         # problems with an accepting row at this depth are solved, at a random accepting row
         acc = product.accepting[g_next].nonzero()[:, 0]
         if len(acc):
@@ -307,15 +401,11 @@ def _search(product, fidx, grid, agent, facing, generator, horizon, counters):
             solved.append((depth, cand_prob[pick], parent[pick], action[pick], code[pick]))
             done = torch.zeros(n, dtype=torch.bool)
             done[cand_prob[pick]] = True
-            rest = (~done[cand_prob]).nonzero()[:, 0]
-            parent, action, code, g_next, cand_prob = (
-                t[rest] for t in (parent, action, code, g_next, cand_prob)
-            )
-            nxt = _take(nxt, rest)
-        key = _key(cand_prob, nxt, g_next, product)
-        new = (~_isin_sorted(key, visited)).nonzero()[:, 0]
+            cand = (~done[cand_prob]).nonzero()[:, 0]
+        new = cand[~_isin_sorted(key[cand], visited)]
         keep = new[_one_per_group(key[new], generator)]  # ordered by key
-        prob, g, world = cand_prob[keep], g_next[keep], _take(nxt, keep)
+        prob, g = cand_prob[keep], g_next[keep]
+        world = _gather_chunks(chunks, keep)
         levels.append((parent[keep], action[keep], code[keep]))
         visited.append(key[keep])
         counters["states"] += len(keep)
@@ -335,7 +425,32 @@ def _search(product, fidx, grid, agent, facing, generator, horizon, counters):
     return results
 
 
-def _key(prob: Tensor, world: W.World, g: Tensor, product: _Product) -> Tensor:
+def _take_key_fields(world: W.World, index: Tensor) -> W.World:
+    """The rows ``index`` of the fields :func:`_key` reads (the grid is left out: cheap)."""
+    return world._replace(
+        grid=world.grid[:0],
+        agent=world.agent[index],
+        facing=world.facing[index],
+        inventory=world.inventory[index],
+        closer=world.closer[index],
+    )
+
+
+def _gather_chunks(chunks: Sequence[tuple[W.World, Tensor]], positions: Tensor) -> W.World:
+    """Rows at ``positions`` of the concatenation of ``chunk_world[rows]`` over the chunks."""
+    if len(chunks) == 1:
+        world, rows = chunks[0]
+        return _take(world, rows[positions])
+    order = positions.argsort()
+    taken, offset, ordered = [], 0, positions[order]
+    for world, rows in chunks:
+        mine = ordered[(ordered >= offset) & (ordered < offset + len(rows))] - offset
+        taken.append(_take(world, rows[mine]))
+        offset += len(rows)
+    return _take(_cat(taken), order.argsort())
+
+
+def _key(prob: Tensor, world: W.World, g: Tensor, product: TransitionCache) -> Tensor:
     """The int64 dedup key of product states (see the layout at the top of the module)."""
     cell = W.flat_cell(world.agent)
     picked = ((world.inventory > 0).long() << torch.arange(W.N_ITEMS)).sum(1)

@@ -45,7 +45,10 @@ def replay_many(maps: Sequence[Map], actions: Sequence[Sequence[str]]) -> list[l
         steps.append(obs.propositions)
     table = torch.stack(steps, 1).tolist()  # [n, length + 1, 12]
     return [
-        [[p for p, v in zip(PROPOSITIONS, row, strict=True) if v] for row in table[i][: len(seq) + 1]]
+        [
+            [p for p, v in zip(PROPOSITIONS, row, strict=True) if v]
+            for row in table[i][: len(seq) + 1]
+        ]
         for i, seq in enumerate(index)
     ]
 

@@ -1,7 +1,18 @@
-"""The Craft world (SPEC §2): batched torch rules, TorchRL envs, rendering, a Gymnasium env."""
+"""The Craft world (SPEC §2): batched torch rules, TorchRL envs, rendering, a Gymnasium env.
 
+- :mod:`.world` — the rules as batched torch functions (each rule once).
+- :class:`CraftEnv` — the stateless batched TorchRL env; :class:`Map` — a stored start state.
+- :class:`CraftTaskEnv` — CraftEnv under an LTL_f formula (rewards, termination).
+- :mod:`.render` — RGB and text pictures; :mod:`.gym` — ``ltl_torchrl/Craft-v0``.
+"""
+
+from ltl_torchrl.envs import gym as _gym
 from ltl_torchrl.envs.craft import CraftEnv
+from ltl_torchrl.envs.gym import CraftGymEnv
 from ltl_torchrl.envs.maps import Map
+from ltl_torchrl.envs.render import render_rgb, render_text
 from ltl_torchrl.envs.task import CraftTaskEnv
 
-__all__ = ["CraftEnv", "CraftTaskEnv", "Map"]
+_gym.register()
+
+__all__ = ["CraftEnv", "CraftGymEnv", "CraftTaskEnv", "Map", "render_rgb", "render_text"]

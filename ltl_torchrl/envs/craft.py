@@ -13,7 +13,8 @@ from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.maps import Map, layout_to_maps, maps_to_layout
 from ltl_torchrl.ltl.symbols import ACTIONS, BASE_ATOMS
 
-WORLD_KEYS = W.World._fields  # ("grid", "agent", "facing", "inventory", "distance", "closer", "steps")
+# ("grid", "agent", "facing", "inventory", "distance", "closer", "steps")
+WORLD_KEYS = W.World._fields
 OBSERVATION_KEYS = W.Observation._fields  # ("window", "inventory", "facing", "propositions")
 
 
@@ -194,12 +195,20 @@ class CraftEnv(EnvBase):
         return TensorDict._new_unsafe(out, batch_size=batch, device=self.device)
 
     @staticmethod
-    def _done_entries(td: TensorDict, terminated, truncated) -> TensorDict:
-        """Sets the done flags from ``[n]`` bool tensors."""
-        shape = (*td.batch_size, 1)
-        td.set("terminated", terminated.view(shape))
-        td.set("truncated", truncated.view(shape))
-        td.set("done", (terminated | truncated).view(shape))
+    def _step_entries(reward, terminated, truncated) -> dict[str, torch.Tensor]:
+        """Reward and done flags as ``[n, 1]`` rows from ``[n]`` tensors."""
+        return {
+            "reward": reward[:, None],
+            "terminated": terminated[:, None],
+            "truncated": truncated[:, None],
+            "done": (terminated | truncated)[:, None],
+        }
+
+    @staticmethod
+    def _set_not_done(td: TensorDict) -> TensorDict:
+        """Reset outputs: every done flag False."""
+        for key in ("terminated", "truncated", "done"):
+            td.set(key, torch.zeros((*td.batch_size, 1), dtype=torch.bool, device=td.device))
         return td
 
     # ----------------------------------------------------------------------------------------
@@ -213,10 +222,10 @@ class CraftEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         world, obs = W.step(self.world_from_tensordict(tensordict), self._action_rows(tensordict))
-        out = self._to_tensordict(world, obs, tensordict.batch_size)
         truncated = world.steps >= self.horizon
-        out.set("reward", torch.zeros((*out.batch_size, 1), device=self._world_device))
-        return self._done_entries(out, torch.zeros_like(truncated), truncated)
+        reward = torch.zeros(truncated.shape, device=truncated.device)
+        done = self._step_entries(reward, torch.zeros_like(truncated), truncated)
+        return self._to_tensordict(world, obs, tensordict.batch_size, done)
 
     def _reset(
         self,
@@ -229,9 +238,7 @@ class CraftEnv(EnvBase):
     ) -> TensorDictBase:
         batch, rows = self._reset_rows(tensordict, maps)
         world, obs = self._start_rows(tensordict, batch, rows, set_state, maps, required)
-        out = self._merge_rows(tensordict, batch, rows, world, obs)
-        false = torch.zeros(batch.numel(), dtype=torch.bool, device=self._world_device)
-        return self._done_entries(out, false, false)
+        return self._set_not_done(self._merge_rows(tensordict, batch, rows, world, obs))
 
     def _set_seed(self, seed: int | None) -> None:
         self._generator = torch.Generator(device=self._world_device)

@@ -14,7 +14,7 @@ from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.craft import CraftEnv, _rows
 from ltl_torchrl.envs.maps import Map
 from ltl_torchrl.ltl import DFA, Formula, ground
-from ltl_torchrl.ltl.symbols import BASE_ATOMS
+from ltl_torchrl.ltl.symbols import BASE_ATOMS, LANDMARKS
 
 FormulaSampler = Callable[[random.Random], Formula]
 
@@ -45,9 +45,10 @@ class CraftTaskEnv(CraftEnv):
         formulas (Formula or sequence of Formula, optional): drawn uniformly instead of a sampler.
         ground (bool, optional): ground the formulas (default ``True``; pass ``False`` for
             formulas that are already grounded or that speak of ``closer_*`` directly).
-        max_redraws (int, optional): bound on the redraws of a bad start. Default 30.
-        formula_patience (int, optional): map redraws before a drawn formula is redrawn too
-            (default 3; a formula like ``G apple`` is dead at step 0 on every map).
+        max_redraws (int, optional): bound on the redraw attempts of a bad start (each
+            attempt tries 8 maps). Default 20.
+        formula_patience (int, optional): attempts before a drawn formula is redrawn too
+            (default 2; a formula like ``G apple`` is dead at step 0 on every map).
         max_formulas (int, optional): bound on the formula registry (default 8192; ``None``:
             unbounded). Each distinct formula keeps its DFA and table rows for the life of the
             env (ids must stay valid for data in flight), so once a sampler has produced
@@ -91,14 +92,16 @@ class CraftTaskEnv(CraftEnv):
         (1.0, True)
     """
 
+    REDRAW_CANDIDATES = 8  # maps drawn at once per bad start
+
     def __init__(
         self,
         sampler: FormulaSampler | None = None,
         *,
         formulas: Formula | Sequence[Formula] | None = None,
         ground: bool = True,
-        max_redraws: int = 30,
-        formula_patience: int = 3,
+        max_redraws: int = 20,
+        formula_patience: int = 2,
         max_formulas: int | None = 8192,
         **kwargs,
     ):
@@ -115,12 +118,18 @@ class CraftTaskEnv(CraftEnv):
         self.formulas: list[Formula] = []
         self.task_formulas: list[Formula] = []
         self._ids: dict[Formula, int] = {}
+        self._startable: list[bool] = []  # per formula id: see _can_start_undecided
         self._redraw_warned = False
         super().__init__(**kwargs)
         self._table = _TransitionTable(self._world_device)
         self._required = torch.zeros(64, W.N_OBJECTS, dtype=torch.bool, device=self._world_device)
         for f in self._choices or ():
             self.register(f)
+        if self._choices and not any(self._startable):
+            raise ValueError(
+                "no formula of `formulas` can start an episode undecided: each is satisfied "
+                "or violated by every one-step trace (e.g. `G apple`)"
+            )
 
     def _make_specs(self) -> None:
         super()._make_specs()
@@ -150,21 +159,50 @@ class CraftTaskEnv(CraftEnv):
             self._required = _room(self._required, fid + 1, False)
             for k, a in enumerate(BASE_ATOMS):
                 self._required[fid, k] = a in atoms or f"closer_{a}" in atoms
+            self._startable.append(self._can_start_undecided(fid))
+        return fid
+
+    def _can_start_undecided(self, fid: int) -> bool:
+        """Whether some start leaves formula ``fid`` undecided after step 0.
+
+        At step 0 no item is held and every ``closer_*`` is false; only the landmark atoms
+        vary. A formula decided on all 8 such letters (e.g. ``G apple``, or any ``G P``: the
+        one-step trace already satisfies or violates it) can never be an episode's task.
+        """
+        landmarks = torch.tensor(
+            [[(bits >> j) & 1 for j in range(len(LANDMARKS))] for bits in range(8)],
+            dtype=torch.bool,
+            device=self._world_device,
+        )
+        props = torch.zeros(8, W.N_PROPOSITIONS, dtype=torch.bool, device=self._world_device)
+        props[:, W.N_ITEMS : W.N_OBJECTS] = landmarks
+        ids = torch.full((8,), fid, dtype=torch.int64, device=self._world_device)
+        t = self._table
+        state = t.step(t.initial[ids], t.letters(ids, props))
+        return bool((~(t.accepting[state] | t.dead[state])).any())
+
+    def _draw_one(self) -> int:
+        """One formula id from the sampler (or the choices), skipping formulas that can
+        never start undecided (bounded tries)."""
+        full = self.max_formulas is not None and len(self.formulas) >= self.max_formulas
+        for _ in range(100):
+            if self.sampler is not None and full:
+                fid = self._rng.randrange(len(self.formulas))
+            elif self.sampler is not None:
+                fid = self.register(self.sampler(self._rng))
+            elif self._choices:
+                fid = self.register(self._rng.choice(self._choices))
+            else:
+                raise RuntimeError(
+                    "CraftTaskEnv has no formula source: pass a sampler or formulas to the "
+                    "constructor, or reset(formulas=...)"
+                )
+            if self._startable[fid]:
+                break
         return fid
 
     def _draw_ids(self, k: int) -> torch.Tensor:
-        full = self.max_formulas is not None and len(self.formulas) >= self.max_formulas
-        if self.sampler is not None and full:
-            ids = [self._rng.randrange(len(self.formulas)) for _ in range(k)]
-        elif self.sampler is not None:
-            ids = [self.register(self.sampler(self._rng)) for _ in range(k)]
-        elif self._choices:
-            ids = [self.register(self._rng.choice(self._choices)) for _ in range(k)]
-        else:
-            raise RuntimeError(
-                "CraftTaskEnv has no formula source: pass a sampler or formulas to the "
-                "constructor, or reset(formulas=...)"
-            )
+        ids = [self._draw_one() for _ in range(k)]
         return torch.tensor(ids, dtype=torch.int64, device=self._world_device)
 
     # ----------------------------------------------------------------------------------------
@@ -181,12 +219,10 @@ class CraftTaskEnv(CraftEnv):
         success = self._table.accepting[state]
         timeout = world.steps >= self.horizon
         failure = ~success & (self._table.dead[state] | timeout)
-        out = self._to_tensordict(
-            world, obs, tensordict.batch_size, {"formula_id": formula_id, "dfa_state": state}
-        )
         reward = success.to(torch.float32) - failure.to(torch.float32)
-        out.set("reward", reward.view(*out.batch_size, 1))
-        return self._done_entries(out, success | failure, timeout & failure)
+        entries = self._step_entries(reward, success | failure, timeout & failure)
+        entries.update(formula_id=formula_id, dfa_state=state)
+        return self._to_tensordict(world, obs, tensordict.batch_size, entries)
 
     def _reset(
         self,
@@ -225,8 +261,7 @@ class CraftTaskEnv(CraftEnv):
         out = self._merge_rows(
             tensordict, batch, rows, world, obs, {"formula_id": formula_id, "dfa_state": state}
         )
-        false = torch.zeros(n, dtype=torch.bool, device=self._world_device)
-        return self._done_entries(out, false, false)
+        return self._set_not_done(out)
 
     # ----------------------------------------------------------------------------------------
     # helpers
@@ -237,28 +272,40 @@ class CraftTaskEnv(CraftEnv):
         return t.step(t.initial[formula_id], t.letters(formula_id, obs.propositions))
 
     def _redraw(self, world, obs, formula_id, state, draw_formulas: bool):
-        """Redraw the rows whose task is decided at step 0 (satisfied or dead)."""
-        t = self._table
+        """Redraw the rows whose task is decided at step 0 (satisfied or dead).
+
+        Each attempt draws ``REDRAW_CANDIDATES`` maps per bad row at once and keeps the first
+        good one; every ``formula_patience``-th attempt also draws a new formula for the row.
+        """
+        t, c = self._table, self.REDRAW_CANDIDATES
         for attempt in range(1, self.max_redraws + 1):
             bad = (t.accepting[state] | t.dead[state]).nonzero().squeeze(-1)
-            if bad.numel() == 0:
-                break
+            m = bad.numel()
+            if m == 0:
+                return world, obs, formula_id, state
             ids = formula_id[bad]
             if draw_formulas and attempt % self.formula_patience == 0:
-                ids = self._draw_ids(bad.numel())
-            w, o = W.sample(bad.numel(), self._generator, self._required[ids], self.place_prob)
-            world = W.World(*(x.index_copy(0, bad, y) for x, y in zip(world, w, strict=True)))
-            obs = W.Observation(*(x.index_copy(0, bad, y) for x, y in zip(obs, o, strict=True)))
-            formula_id = formula_id.index_copy(0, bad, ids)
-            state = state.index_copy(0, bad, self._start_states(ids, o))
-        else:
-            if (t.accepting[state] | t.dead[state]).any() and not self._redraw_warned:
-                self._redraw_warned = True
-                warnings.warn(
-                    f"CraftTaskEnv: some episodes start decided after {self.max_redraws} "
-                    "redraws (formula satisfied or unsatisfiable at step 0); keeping them",
-                    stacklevel=3,
-                )
+                ids = self._draw_ids(m)
+            ids = ids.repeat_interleave(c)  # [m * c] candidates
+            w, o = W.sample(m * c, self._generator, self._required[ids], self.place_prob)
+            s = self._start_states(ids, o)
+            good = ~(t.accepting[s] | t.dead[s]).view(m, c)
+            pick = torch.arange(m, device=bad.device) * c + good.to(torch.uint8).argmax(1)
+
+            def put(x, y, bad=bad, pick=pick):
+                return x.index_copy(0, bad, y.index_select(0, pick))
+
+            world = W.World(*map(put, world, w))
+            obs = W.Observation(*map(put, obs, o))
+            formula_id = put(formula_id, ids)
+            state = put(state, s)
+        if (t.accepting[state] | t.dead[state]).any() and not self._redraw_warned:
+            self._redraw_warned = True
+            warnings.warn(
+                f"CraftTaskEnv: some episodes start decided after {self.max_redraws} redraws "
+                "(formula satisfied or unsatisfiable at step 0); keeping them",
+                stacklevel=3,
+            )
         return world, obs, formula_id, state
 
 

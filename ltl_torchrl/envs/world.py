@@ -31,6 +31,7 @@ Examples:
 
 from __future__ import annotations
 
+import itertools
 from typing import NamedTuple
 
 import torch
@@ -89,6 +90,7 @@ class _Tables(NamedTuple):
     window: Tensor  # [CELLS, 25] the window's cells around each cell, CELLS where off-map
     cell_ids: Tensor  # [CELLS] = 0..48
     facing_one_hot: Tensor  # [4, 4] float
+    one: Tensor  # [1, 1, 1] float 1 (scatter with an expanded source beats a scalar value)
 
 
 _TABLES: dict[torch.device, _Tables] = {}
@@ -106,7 +108,8 @@ def _tables(device: torch.device) -> _Tables:
 
         moves = torch.tensor(list(MOVES.values()))  # [4, 2]
         half = VIEW // 2
-        offsets = torch.tensor([(dr, dc) for dr in range(-half, half + 1) for dc in range(-half, half + 1)])
+        span = range(-half, half + 1)
+        offsets = torch.tensor([(dr, dc) for dr in span for dc in span])  # [25, 2]
         dr = (rows[:, None] - rows).abs()  # [CELLS, CELLS]
         dc = (cols[:, None] - cols).abs()
         distance = torch.full((CELLS, CELLS + 2), ABSENT_DISTANCE)
@@ -121,6 +124,7 @@ def _tables(device: torch.device) -> _Tables:
             window=flat(rows[:, None] + offsets[:, 0], cols[:, None] + offsets[:, 1]),
             cell_ids=torch.arange(CELLS),
             facing_one_hot=torch.eye(len(FACINGS)),
+            one=torch.ones(1, 1, 1),
         )
         tables = _Tables(*(t.to(device) for t in tables))
         _TABLES[device] = tables
@@ -230,7 +234,7 @@ def _observe(world: World, cells: Tensor, here: Tensor, positions: Tensor) -> Ob
     n = cells.shape[0]
     window_ids = cells.gather(1, t.window.index_select(0, here))  # [n, 25]
     window = torch.zeros(n, N_CHANNELS, VIEW * VIEW, device=cells.device)
-    window.scatter_(1, window_ids[:, None, :], 1.0)
+    window.scatter_(1, window_ids[:, None, :], t.one.expand(n, 1, VIEW * VIEW))
     held = world.inventory > 0
     propositions = torch.cat([held, adjacent_landmarks(here, positions), world.closer], 1)
     return Observation(
@@ -254,14 +258,13 @@ def start(
     if inventory is None:
         inventory = torch.zeros(n, N_ITEMS, dtype=torch.int64, device=device)
     cells = with_off_map(grid)
-    counts = torch.zeros(n, N_CHANNELS, dtype=torch.int64, device=device)
-    counts.scatter_add_(1, cells[:, :CELLS], torch.ones_like(cells[:, :CELLS]))
-    if (counts[:, 1 : N_OBJECTS + 1] > 1).any():
+    positions = object_positions(cells)
+    objects = (cells[:, :CELLS] != EMPTY).sum(1)
+    if (objects != (positions != NOWHERE).sum(1)).any():
         raise ValueError("a Craft map holds at most one object of each kind")
     here = flat_cell(agent)
     if (cells.gather(1, here[:, None]) != EMPTY).any():
         raise ValueError("the robot must start on an empty cell")
-    positions = object_positions(cells)
     world = World(
         grid=grid.reshape(n, SIZE, SIZE),
         agent=agent,
@@ -317,6 +320,10 @@ def step(world: World, action: Tensor) -> tuple[World, Observation]:
 # Map sampling.
 
 
+_TRIES = 8  # candidate cells drawn at once per placement (rejection sampling)
+_PERMUTATIONS = torch.tensor(list(itertools.permutations(range(N_OBJECTS))))  # [720, 6]
+
+
 def sample_layout(
     n: int,
     generator: torch.Generator | None = None,
@@ -328,13 +335,13 @@ def sample_layout(
 
     Kinds with ``required[:, k]`` (bool ``[n, 6]``) are always placed, every other kind with
     probability ``place_prob``; at most one of each kind. Kinds are placed one at a time, in a
-    random order per row, each on a uniformly drawn :func:`eligible_cells` cell (the rule sees
-    the objects already placed). The robot starts on a uniform empty cell, facing a uniform
-    direction. Randomness comes from ``generator`` only.
+    uniformly random order per row, each on a uniformly drawn :func:`eligible_cells` cell (the
+    rule sees the objects already placed). The robot starts on a uniform empty cell, facing a
+    uniform direction. Randomness comes from ``generator`` only.
 
-    One random priority per cell serves every kind: a kind goes to the eligible cell of lowest
-    priority. That is exactly uniform over the eligible cells at each placement, because the
-    eligible set only shrinks and the cells passed over were ineligible, hence stay so.
+    Uniform choice among the eligible cells is done by rejection: the first eligible one of
+    ``_TRIES`` uniform cells; the rare rows where none is eligible draw among the eligible cells
+    directly.
     """
     if generator is not None:
         device = generator.device
@@ -343,22 +350,48 @@ def sample_layout(
     include = torch.rand(n, N_OBJECTS, **kw) < place_prob
     if required is not None:
         include |= required.to(device=device, dtype=torch.bool)
-    order = torch.rand(n, N_OBJECTS, **kw).argsort(1)  # placement order of the kinds, per row
-    priority = torch.rand(n, CELLS, **kw)
+    perm = torch.randint(len(_PERMUTATIONS), (n,), **kw)
+    order = _PERMUTATIONS.to(device).index_select(0, perm)  # [n, 6] placement order of kinds
+    include = include.gather(1, order)  # in placement order
+    object_id = order + 1
+    tries = torch.randint(CELLS, (n, N_OBJECTS + 1, _TRIES), **kw)  # last row: the robot
     neighbours = _tables(device).neighbour.view(CELLS, len(FACINGS))
     grid = torch.zeros(n, CELLS, dtype=torch.int64, device=device)
     crowd = torch.zeros(n, CELLS + 1, dtype=torch.int64, device=device)  # occupied 4-neighbours
     for slot in range(N_OBJECTS):
-        kind = order[:, slot : slot + 1]  # [n, 1]
-        eligible = eligible_cells(grid != EMPTY, crowd[:, :CELLS])
-        lowest, cell = priority.masked_fill(~eligible, 2.0).min(1, keepdim=True)  # [n, 1]
-        place = include.gather(1, kind) & (lowest < 2.0)  # (< 2: some cell is eligible)
-        grid.scatter_(1, cell, torch.where(place, kind + 1, grid.gather(1, cell)))
+        candidates = tries[:, slot]  # [n, T]
+        ok = eligible_cells(grid.gather(1, candidates) != EMPTY, crowd.gather(1, candidates))
+        cell, found = _first(candidates, ok)
+        if not found.all():
+            cell, found = _draw_masked(
+                cell, found, lambda rows: eligible_cells(grid[rows] != EMPTY, crowd[rows, :CELLS]),
+                generator,
+            )
+        place = include[:, slot : slot + 1] & found
+        grid.scatter_add_(1, cell, object_id[:, slot : slot + 1] * place)  # the cell was empty
         crowd.scatter_add_(1, neighbours[cell[:, 0]], place.expand(n, len(FACINGS)).long())
-    free = torch.rand(n, CELLS, **kw).masked_fill_(grid != EMPTY, 2.0).min(1).indices
-    agent = _tables(device).row_col.index_select(0, free)
+    candidates = tries[:, N_OBJECTS]
+    free, found = _first(candidates, grid.gather(1, candidates) == EMPTY)
+    if not found.all():
+        free, _ = _draw_masked(free, found, lambda rows: grid[rows] == EMPTY, generator)
+    agent = _tables(device).row_col.index_select(0, free[:, 0])
     facing = torch.randint(len(FACINGS), (n,), **kw)
     return grid.view(n, SIZE, SIZE), agent, facing
+
+
+def _first(candidates: Tensor, ok: Tensor) -> tuple[Tensor, Tensor]:
+    """The first ``ok`` candidate per row ``[n, 1]`` and whether there was one ``[n, 1]``."""
+    first = ok.to(torch.uint8).argmax(1, keepdim=True)
+    return candidates.gather(1, first), ok.gather(1, first)
+
+
+def _draw_masked(cell: Tensor, found: Tensor, allowed, generator) -> tuple[Tensor, Tensor]:
+    """Fill the rows without a cell by a uniform draw among ``allowed(rows)`` ``[m, CELLS]``."""
+    rows = (~found[:, 0]).nonzero().squeeze(-1)
+    mask = allowed(rows)
+    priority = torch.rand(mask.shape, generator=generator, device=mask.device)
+    lowest, pick = priority.masked_fill_(~mask, 2.0).min(1, keepdim=True)
+    return cell.index_copy(0, rows, pick), found.index_copy(0, rows, lowest < 2.0)
 
 
 def sample(

@@ -1,5 +1,11 @@
 """A DFA per formula, determinised lazily from progression: one shared, cached automaton per
-formula, so checking many traces (env steps, demos, oracle search) costs a dict lookup a step."""
+formula, so checking many traces (env steps, demos, oracle search) costs a dict lookup a step.
+
+Each state's transitions are computed at once as a multi-terminal decision diagram over the
+propositions of the current letter (terminals: successor obligations), by running the
+progression rules in a diagram algebra.  Only the propositions that matter are tested, so
+exploring a state costs its number of distinct behaviours, not ``2**k`` letters.
+"""
 
 from __future__ import annotations
 
@@ -10,10 +16,110 @@ from functools import lru_cache
 import numpy as np
 
 from .formula import Formula
-from .progression import FALSE_D, TRUE_D, dnf_final, dnf_formula, progress_dnf, to_dnf
+from .progression import (
+    FALSE_D,
+    TRUE_D,
+    dnf_and,
+    dnf_final,
+    dnf_formula,
+    dnf_not,
+    dnf_or,
+    step_state,
+    to_dnf,
+)
 from .symbols import PROPOSITIONS
 
 _PROP_INDEX = {p: i for i, p in enumerate(PROPOSITIONS)}
+
+
+class _Node:
+    """A decision node: test proposition ``j`` (``props[j]``), go ``lo`` if false, ``hi`` if true."""
+
+    __slots__ = ("var", "lo", "hi")
+
+    def __init__(self, var: int, lo, hi):
+        self.var, self.lo, self.hi = var, lo, hi
+
+
+class _Diagrams:
+    """Hash-consed decision diagrams whose terminals are DNFs (one step's successors).
+
+    Variables are proposition indices (tested in increasing order); every node and terminal is
+    canonical, so identity is equality and ``lo is hi`` nodes never exist.
+    """
+
+    def __init__(self, bit_of: dict[str, int]):
+        self.index = {p: b.bit_length() - 1 for p, b in bit_of.items()}
+        self.nodes: dict[tuple, _Node] = {}
+        self.terms: dict = {TRUE_D: TRUE_D, FALSE_D: FALSE_D}
+        self.memo: dict[tuple, object] = {}  # (and?, id(u), id(v)) -> result; operands stay alive
+        self.steps: dict = {}  # formula -> diagram of its progression step
+
+    def term(self, d):
+        return self.terms.setdefault(d, d)
+
+    def node(self, var: int, lo, hi):
+        if lo is hi:
+            return lo
+        key = (var, id(lo), id(hi))
+        n = self.nodes.get(key)
+        if n is None:
+            n = self.nodes[key] = _Node(var, lo, hi)
+        return n
+
+    def atom(self, p: str):
+        return self.node(self.index[p], FALSE_D, self.term(TRUE_D))
+
+    def and_(self, u, v):
+        if u is v or v is TRUE_D:
+            return u
+        if u is TRUE_D:
+            return v
+        if u is FALSE_D or v is FALSE_D:
+            return FALSE_D
+        return self._apply(True, u, v)
+
+    def or_(self, u, v):
+        if u is v or v is FALSE_D:
+            return u
+        if u is FALSE_D:
+            return v
+        if u is TRUE_D or v is TRUE_D:
+            return TRUE_D
+        return self._apply(False, u, v)
+
+    def _apply(self, conj: bool, u, v):
+        """``u & v`` (``conj``) or ``u | v`` by Shannon expansion on the first tested variable."""
+        iu, iv = id(u), id(v)
+        key = (conj, iu, iv) if iu < iv else (conj, iv, iu)
+        r = self.memo.get(key)
+        if r is not None:
+            return r
+        un, vn = type(u) is _Node, type(v) is _Node
+        if not un and not vn:
+            r = self.term(dnf_and(u, v) if conj else dnf_or(u, v))
+        else:
+            op = self.and_ if conj else self.or_
+            if un and (not vn or u.var <= v.var):
+                if vn and v.var == u.var:
+                    r = self.node(u.var, op(u.lo, v.lo), op(u.hi, v.hi))
+                else:
+                    r = self.node(u.var, op(u.lo, v), op(u.hi, v))
+            else:
+                r = self.node(v.var, op(u, v.lo), op(u, v.hi))
+        self.memo[key] = r
+        return r
+
+    def not_(self, u):
+        key = (None, id(u), 0)
+        r = self.memo.get(key)
+        if r is None:
+            if type(u) is _Node:
+                r = self.node(u.var, self.not_(u.lo), self.not_(u.hi))
+            else:
+                r = self.term(dnf_not(u))
+            self.memo[key] = r
+        return r
 
 
 def _positive_without_next(f: Formula) -> bool:
@@ -62,67 +168,108 @@ class DFA:
         )
         self.prop_indices = tuple(_PROP_INDEX.get(p, -1) for p in self.props)
         self._bit = {p: 1 << j for j, p in enumerate(self.props)}
+        self._diagrams = _Diagrams(self._bit)
         self._ids: dict = {}  # DNF -> state, for states after at least one letter
         self._dnfs: list = []
         self._accepting: list[bool] = []
-        self._masks: list[int] = []  # bits of the atoms a state's formula still mentions
-        self._atoms: list[frozenset[str]] = []
-        self._sink: list[bool | None] = []  # acceptance of absorbing true/false states
-        self._trans: list[dict[int, int]] = []
+        self._sink: list[bool | None] = []  # acceptance of the absorbing true/false states
+        self._roots: list = []  # decision diagram of each state's transitions (lazy)
+        self._trees: list = []  # the same with state-id leaves, for `tree`
+        self._masks: list[int] = []  # bits the diagram tests (-1 until it is built)
+        self._trans: list[dict[int, int]] = []  # masked letter -> state, filled by `step`
+        self._by_set: list[dict[frozenset, int]] = []  # frozenset step -> state, for `accepts`
         self._explored = False
         self._live: set[int] | None = None
         self._dead_is_false = _positive_without_next(formula)
-        self._add(to_dnf(formula), accepting=False, sink=None)
+        self._add(to_dnf(formula), accepting=False)
         return self
 
     # ---- construction ----------------------------------------------------------------
-    def _add(self, dnf, accepting: bool, sink: bool | None) -> int:
-        state = len(self._dnfs)
-        atoms = frozenset().union(*(lit.atoms() for c in dnf for lit in c))
-        mask = 0
-        for p in atoms:
-            mask |= self._bit[p]
+    def _add(self, dnf, accepting: bool) -> int:
         self._dnfs.append(dnf)
         self._accepting.append(accepting)
-        self._masks.append(mask)
-        self._atoms.append(atoms)
-        self._sink.append(sink)
+        self._sink.append(True if dnf == TRUE_D else (False if dnf == FALSE_D else None))
+        self._roots.append(None)
+        self._trees.append(None)
+        self._masks.append(-1)
         self._trans.append({})
-        return state
+        self._by_set.append({})
+        return len(self._dnfs) - 1
 
-    def _successor(self, state: int, key: int) -> int:
-        """Compute and cache the transition on ``key`` (a letter already masked for ``state``)."""
-        true = [p for p, b in self._bit.items() if key & b]
-        nxt_dnf = progress_dnf(self._dnfs[state], true)
-        nxt = self._ids.get(nxt_dnf)
-        if nxt is None:
-            sink = True if nxt_dnf == TRUE_D else (False if nxt_dnf == FALSE_D else None)
-            nxt = self._add(nxt_dnf, dnf_final(nxt_dnf), sink)
-            self._ids[nxt_dnf] = nxt
+    def _state_of(self, dnf) -> int:
+        """The id of the state (after at least one letter) whose obligation is ``dnf``."""
+        s = self._ids.get(dnf)
+        if s is None:
+            s = self._ids[dnf] = self._add(dnf, dnf_final(dnf))
             self._live = None
-        self._trans[state][key] = nxt
+        return s
+
+    def _root(self, state: int):
+        """The state's transition diagram, built on first use."""
+        root = self._roots[state]
+        if root is None:
+            dg = self._diagrams
+            root = self._roots[state] = step_state(self._dnfs[state], dg, dg.steps)
+            mask, stack, seen = 0, [root], set()
+            while stack:
+                n = stack.pop()
+                if type(n) is _Node and id(n) not in seen:
+                    seen.add(id(n))
+                    mask |= 1 << n.var
+                    stack += (n.lo, n.hi)
+            self._masks[state] = mask
+        return root
+
+    def _successor(self, state: int, letter: int) -> int:
+        """Follow the diagram for ``letter`` and cache the transition."""
+        n = self._root(state)
+        while type(n) is _Node:
+            n = n.hi if letter >> n.var & 1 else n.lo
+        nxt = self._state_of(n)
+        self._trans[state][letter & self._masks[state]] = nxt
         return nxt
 
+    def tree(self, state: int):
+        """All transitions of ``state``: a leaf is a successor state id, a node
+        ``(name, bit, if_false, if_true)`` tests one proposition (only those that matter)."""
+        t = self._trees[state]
+        if t is None:
+            memo: dict[int, object] = {}
+
+            def conv(n):
+                if type(n) is not _Node:
+                    return self._state_of(n)
+                r = memo.get(id(n))
+                if r is None:
+                    r = memo[id(n)] = (self.props[n.var], 1 << n.var, conv(n.lo), conv(n.hi))
+                return r
+
+            t = self._trees[state] = conv(self._root(state))
+        return t
+
+    def successors(self, state: int) -> set[int]:
+        """Every state reachable from ``state`` in one letter."""
+        out, stack, seen = set(), [self._root(state)], set()
+        while stack:
+            n = stack.pop()
+            if type(n) is _Node:
+                if id(n) not in seen:
+                    seen.add(id(n))
+                    stack += (n.lo, n.hi)
+            else:
+                out.add(self._state_of(n))
+        return out
+
     def explore(self) -> DFA:
-        """Discover every reachable state and transition (idempotent); returns ``self``."""
+        """Discover every reachable state (idempotent); returns ``self``."""
         if self._explored:
             return self
-        seen = {0}
-        queue = deque([0])
+        seen, queue = {0}, deque([0])
         while queue:
-            s = queue.popleft()
-            mask = self._masks[s]
-            sub = mask
-            while True:  # every sub-mask of `mask`: the letters that can matter in state s
-                nxt = self._trans[s].get(sub)
-                if nxt is None:
-                    nxt = self._successor(s, sub)
-                if nxt not in seen:
-                    seen.add(nxt)
-                    queue.append(nxt)
-                if sub == 0:
-                    break
-                sub = (sub - 1) & mask
+            for t in self.successors(queue.popleft()):
+                if t not in seen:
+                    seen.add(t)
+                    queue.append(t)
         self._explored = True
         return self
 
@@ -133,11 +280,8 @@ class DFA:
         return len(self._dnfs)
 
     def step(self, state: int, letter: int) -> int:
-        key = letter & self._masks[state]
-        nxt = self._trans[state].get(key)
-        if nxt is None:
-            nxt = self._successor(state, key)
-        return nxt
+        nxt = self._trans[state].get(letter & self._masks[state])
+        return self._successor(state, letter) if nxt is None else nxt
 
     def accepting(self, state: int) -> bool:
         return self._accepting[state]
@@ -154,8 +298,8 @@ class DFA:
     def _live_states(self) -> set[int]:
         self.explore()
         preds: list[set[int]] = [set() for _ in range(self.num_states)]
-        for s, row in enumerate(self._trans):
-            for t in row.values():
+        for s in range(self.num_states):
+            for t in self.successors(s):
                 preds[t].add(s)
         live = {s for s, a in enumerate(self._accepting) if a}
         stack = list(live)
@@ -171,8 +315,9 @@ class DFA:
         return self.formula if state == 0 else dnf_formula(self._dnfs[state])
 
     def state_atoms(self, state: int) -> frozenset[str]:
-        """Propositions whose truth can still change the successor of ``state``."""
-        return self._atoms[state]
+        """Propositions whose truth at the next letter can change the successor of ``state``."""
+        self._root(state)
+        return frozenset(p for p, b in self._bit.items() if b & self._masks[state])
 
     # ---- traces ----------------------------------------------------------------------
     def letter(self, props: Iterable[str]) -> int:
@@ -195,9 +340,8 @@ class DFA:
         out, s = [], 0
         masks, trans, acc = self._masks, self._trans, self._accepting
         for letter in letters:
-            key = letter & masks[s]
-            nxt = trans[s].get(key)
-            s = self._successor(s, key) if nxt is None else nxt
+            nxt = trans[s].get(letter & masks[s])
+            s = self._successor(s, letter) if nxt is None else nxt
             out.append(acc[s])
         return out
 
@@ -206,18 +350,23 @@ class DFA:
         return self.run_letters(self.letter(sigma) for sigma in trace)
 
     def accepts(self, trace: Sequence[Collection[str]]) -> bool:
-        """Whether the non-empty ``trace`` satisfies the formula (same answer as ``accepts``)."""
+        """Whether the non-empty ``trace`` satisfies the formula (same answer as ``accepts``).
+
+        Steps given as frozensets hit a per-state cache (frozenset -> next state); other
+        collections are converted to letters first.
+        """
         if len(trace) == 0:
             raise ValueError("LTL_f traces are non-empty")
         s = 0
-        bit, masks, trans, sink = self._bit, self._masks, self._trans, self._sink
+        by_set, sink = self._by_set, self._sink
         for sigma in trace:
-            b = 0
-            for p in sigma:
-                b |= bit.get(p, 0)
-            key = b & masks[s]
-            nxt = trans[s].get(key)
-            s = self._successor(s, key) if nxt is None else nxt
+            try:
+                s = by_set[s][sigma]
+            except (KeyError, TypeError):  # first time this set is seen here, or not hashable
+                nxt = self.step(s, self.letter(sigma))
+                if type(sigma) is frozenset and len(by_set[s]) < 4096:
+                    by_set[s][sigma] = nxt
+                s = nxt
             if sink[s] is not None:
                 return sink[s]
         return self._accepting[s]
@@ -228,13 +377,16 @@ class DFA:
         if k > 20:
             raise ValueError(f"{k} propositions: a dense table would have 2**{k} columns")
         self.explore()
-        letters = np.arange(1 << k)
         nxt = np.empty((self.num_states, 1 << k), dtype=np.int32)
-        for s, row in enumerate(self._trans):
-            lookup = np.zeros(1 << k, dtype=np.int32)
-            for key, t in row.items():
-                lookup[key] = t
-            nxt[s] = lookup[letters & self._masks[s]]
+        for s in range(self.num_states):
+            stack = [(self._root(s), np.arange(1 << k))]
+            while stack:
+                n, letters = stack.pop()
+                if type(n) is _Node:
+                    on = (letters >> n.var & 1).astype(bool)
+                    stack += ((n.lo, letters[~on]), (n.hi, letters[on]))
+                else:
+                    nxt[s, letters] = self._state_of(n)
         accepting = np.array(self._accepting, dtype=bool)
         dead = np.array([self.dead(s) for s in range(self.num_states)], dtype=bool)
         return nxt, accepting, dead

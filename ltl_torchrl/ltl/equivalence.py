@@ -5,8 +5,32 @@ from __future__ import annotations
 from collections import deque
 from functools import lru_cache
 
-from .automaton import dfa_for
+from .automaton import DFA, dfa_for
 from .formula import Formula
+
+
+def _joint_moves(a: DFA, s: int, b: DFA, t: int) -> list[tuple[int, int, frozenset[str]]]:
+    """``(s', t', letter)`` for every pair of branches of the two decision trees that some
+    letter takes together; ``letter`` is one such letter (untested propositions false)."""
+    out: list[tuple[int, int, frozenset[str]]] = []
+    assign: dict[str, bool] = {}
+
+    def walk(x, y):
+        if type(x) is not tuple and type(y) is not tuple:
+            out.append((x, y, frozenset(n for n, v in assign.items() if v)))
+            return
+        first = type(x) is tuple
+        name, _, lo, hi = x if first else y
+        value = assign.get(name)
+        for v, branch in ((False, lo), (True, hi)):
+            if value is None or value == v:
+                assign[name] = v
+                walk(branch, y) if first else walk(x, branch)
+        if value is None:
+            del assign[name]
+
+    walk(a.tree(s), b.tree(t))
+    return out
 
 
 @lru_cache(maxsize=1 << 14)
@@ -16,28 +40,18 @@ def distinguishing_trace(f: Formula, g: Formula) -> tuple[frozenset[str], ...] |
     if f is g:
         return None
     a, b = dfa_for(f), dfa_for(g)
-    bit_a, bit_b = a._bit, b._bit
     start = (0, 0)
     parent: dict[tuple[int, int], tuple | None] = {start: None}
     queue = deque([start])
     while queue:
         pair = queue.popleft()
-        s, t = pair
-        names = sorted(a.state_atoms(s) | b.state_atoms(t))
-        letters_a, letters_b = [0], [0]  # index i: names[j] true iff bit j of i
-        for p in names:
-            pa, pb = bit_a.get(p, 0), bit_b.get(p, 0)
-            letters_a += [x | pa for x in letters_a]
-            letters_b += [x | pb for x in letters_b]
-        for i, (la, lb) in enumerate(zip(letters_a, letters_b)):
-            nxt = (a.step(s, la), b.step(t, lb))
+        for s, t, letter in _joint_moves(a, pair[0], b, pair[1]):
+            nxt = (s, t)
             if nxt in parent:
                 continue
-            letter = frozenset(p for j, p in enumerate(names) if i >> j & 1)
             parent[nxt] = (pair, letter)
-            if a.accepting(nxt[0]) != b.accepting(nxt[1]):
-                trace = []
-                node = nxt
+            if a.accepting(s) != b.accepting(t):
+                trace, node = [], nxt
                 while parent[node] is not None:
                     node, step = parent[node]
                     trace.append(step)

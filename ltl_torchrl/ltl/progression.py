@@ -6,6 +6,10 @@ frozenset of clauses, a clause a frozenset of literals; clauses are kept contrad
 absorbed (no clause contains another).  Literals are drawn from a finite set, so the states
 reachable from a formula are finite: this is what makes the DFA and equivalence terminate.
 
+One step is written once (``step``) over an *algebra*: with ``LetterAlgebra`` atoms are the
+truth values of a concrete letter and the result is the successor DNF; the DFA plugs in a
+decision-diagram algebra to get every successor of a state at once.
+
 Correctness (De Giacomo & Vardi, LTL_f with strong next): for a letter ``σ`` and any suffix
 ``w`` (possibly empty), ``σ·w ⊨ f`` iff ``w ⊨ progress(f, σ)``, where a formula on the empty
 suffix means ``final`` (atoms/X/F/U false, G true).  Hence a trace satisfies ``f`` iff
@@ -29,7 +33,6 @@ FALSE_D: Dnf = frozenset()
 F_TRUE = Formula("F", (TRUE,))  # true exactly on non-empty suffixes
 NOT_F_TRUE = Formula("!", (F_TRUE,))  # true exactly on the empty suffix
 
-
 def _literal(f: Formula) -> Dnf:
     return frozenset({frozenset({f})})
 
@@ -41,17 +44,16 @@ def _clean(c: Clause) -> Clause | None:
         for n in negs:
             if n in c:
                 return None
-        if NOT_F_TRUE in c:  # the suffix is empty: every literal is decided by `final`
-            if not all(final(lit) for lit in c):
-                return None
-            return frozenset({NOT_F_TRUE})
+        if NOT_F_TRUE in c:  # the suffix is empty: every obligation is decided by `final`
+            return frozenset({NOT_F_TRUE}) if all(final(lit) for lit in c) else None
     if F_TRUE in c and len(c) > 1:
-        if any(lit is not F_TRUE and not final(lit) for lit in c):  # lit already forces non-empty
+        # an obligation that is false on the empty suffix already forces a non-empty one
+        if any(lit is not F_TRUE and not final(lit) for lit in c):
             return c - {F_TRUE}
     return c
 
 
-def _absorb(clauses: set) -> Dnf:
+def _absorb(clauses) -> Dnf:
     """Keep only the minimal clauses (``a | a & b`` is ``a``)."""
     if len(clauses) <= 1:
         return frozenset(clauses)
@@ -86,6 +88,10 @@ def dnf_and(a: Dnf, b: Dnf) -> Dnf:
     return _absorb(out)
 
 
+def _negate(lit: Formula) -> Formula:
+    return lit.children[0] if lit.op == "!" else Formula("!", (lit,))
+
+
 def dnf_not(a: Dnf) -> Dnf:
     """``!(c1 | c2 ...)`` as ``(!l11 | !l12 ...) & ...``, multiplied out."""
     out = TRUE_D
@@ -94,10 +100,6 @@ def dnf_not(a: Dnf) -> Dnf:
         if not out:
             break
     return out
-
-
-def _negate(lit: Formula) -> Formula:
-    return lit.children[0] if lit.op == "!" else Formula("!", (lit,))
 
 
 @lru_cache(maxsize=1 << 16)
@@ -122,54 +124,84 @@ def dnf_final(d: Dnf) -> bool:
     return any(all(final(lit) for lit in c) for c in d)
 
 
-def _prog(f: Formula, true: Collection[str], memo: dict) -> Dnf:
+class LetterAlgebra:
+    """The algebra of one concrete letter: atoms are its truth values, values are DNFs."""
+
+    __slots__ = ("true",)
+
+    def __init__(self, true: Collection[str]):
+        self.true = true
+
+    def atom(self, p: str) -> Dnf:
+        return TRUE_D if p in self.true else FALSE_D
+
+    @staticmethod
+    def term(d: Dnf) -> Dnf:
+        return d
+
+    and_ = staticmethod(dnf_and)
+    or_ = staticmethod(dnf_or)
+    not_ = staticmethod(dnf_not)
+
+
+def step(f: Formula, alg, memo: dict):
+    """One progression step of ``f`` in algebra ``alg`` (the rules, written once).
+
+    ``alg`` provides ``atom(p)`` (the current letter's ``p``), ``term(dnf)`` (an obligation on
+    the rest of the trace) and ``and_``/``or_``/``not_``.  ``memo`` caches shared subformulas.
+    """
     r = memo.get(f)
     if r is not None:
         return r
     op, ch = f.op, f.children
     if not ch:
         if op == TRUE_TOKEN:
-            r = TRUE_D
+            r = alg.term(TRUE_D)
         elif op == FALSE_TOKEN:
-            r = FALSE_D
+            r = alg.term(FALSE_D)
         else:
-            r = TRUE_D if op in true else FALSE_D
+            r = alg.atom(op)
     elif op == "&":
-        r = dnf_and(_prog(ch[0], true, memo), _prog(ch[1], true, memo))
+        r = alg.and_(step(ch[0], alg, memo), step(ch[1], alg, memo))
     elif op == "|":
-        r = dnf_or(_prog(ch[0], true, memo), _prog(ch[1], true, memo))
+        r = alg.or_(step(ch[0], alg, memo), step(ch[1], alg, memo))
     elif op == "!":
-        r = dnf_not(_prog(ch[0], true, memo))
+        r = alg.not_(step(ch[0], alg, memo))
     elif op == "F":  # F a  =  a | X F a ; F a is false on the empty suffix
-        r = dnf_or(_prog(ch[0], true, memo), _literal(f))
+        r = alg.or_(step(ch[0], alg, memo), alg.term(_literal(f)))
     elif op == "G":  # G a  =  a & (end | X G a) ; G a is true on the empty suffix
-        r = dnf_and(_prog(ch[0], true, memo), _literal(f))
+        r = alg.and_(step(ch[0], alg, memo), alg.term(_literal(f)))
     elif op == "U":  # a U b  =  b | a & X (a U b)
-        r = dnf_or(_prog(ch[1], true, memo), dnf_and(_prog(ch[0], true, memo), _literal(f)))
+        rest = alg.and_(step(ch[0], alg, memo), alg.term(_literal(f)))
+        r = alg.or_(step(ch[1], alg, memo), rest)
     elif op == "X":  # strong next: the rest must be non-empty and satisfy a
-        r = to_dnf(ch[0])
-        if final(ch[0]):
-            r = dnf_and(r, _literal(F_TRUE))
+        d = to_dnf(ch[0])
+        r = alg.term(dnf_and(d, _literal(F_TRUE)) if final(ch[0]) else d)
     else:
         raise ValueError(f"unknown operator {op!r}")
     memo[f] = r
     return r
 
 
-def progress_dnf(d: Dnf, true: Collection[str]) -> Dnf:
-    """Progress a DNF state through one letter (the set of true propositions)."""
-    memo: dict = {}
-    out = FALSE_D
+def step_state(d: Dnf, alg, memo: dict):
+    """One step of a DNF state: ``OR_c AND_{l in c} step(l)``."""
+    out = alg.term(FALSE_D)
+    true = alg.term(TRUE_D)
     for c in d:
-        cd = TRUE_D
+        cd = true
         for lit in c:
-            cd = dnf_and(cd, _prog(lit, true, memo))
-            if not cd:
+            cd = alg.and_(cd, step(lit, alg, memo))
+            if cd == FALSE_D:
                 break
-        out = dnf_or(out, cd)
+        out = alg.or_(out, cd)
         if out == TRUE_D:
             break
     return out
+
+
+def progress_dnf(d: Dnf, true: Collection[str]) -> Dnf:
+    """Progress a DNF state through one letter (the set of true propositions)."""
+    return step_state(d, LetterAlgebra(true), {})
 
 
 def _key(f: Formula) -> str:
@@ -201,4 +233,6 @@ def progress(f: Formula, letter: Collection[str]) -> Formula:
 
 @lru_cache(maxsize=1 << 16)
 def _progress(f: Formula, true: frozenset[str]) -> Formula:
+    if f.is_constant:
+        return f
     return dnf_formula(progress_dnf(to_dnf(f), true))

@@ -53,9 +53,9 @@ Example:
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import torch
 import torch.nn.functional as F
@@ -143,6 +143,27 @@ class PlannerConfig:
         return d
 
 
+def _cat(xs: Sequence[Tensor]) -> Tensor:
+    return xs[0] if len(xs) == 1 else torch.cat(xs)
+
+
+class _PerType(NamedTuple):
+    """The stacked per-type parameters of :class:`CompositionalPlanner`, split by type."""
+
+    obs_weight: tuple[Tensor, ...]
+    obs_bias: tuple[Tensor, ...]
+    gru_w_obs: tuple[Tensor, ...]
+    gru_w_parent: tuple[Tensor, ...]
+    gru_w_child: tuple[Tensor, ...]
+    gru_b_ih: tuple[Tensor, ...]
+    gru_w_hh: tuple[Tensor, ...]
+    gru_b_hh: tuple[Tensor, ...]
+    combine_weight: tuple[Tensor, ...]
+    combine_bias: tuple[Tensor, ...]
+    out_weight: tuple[Tensor, ...]
+    out_bias: tuple[Tensor, ...]
+
+
 class _Schedule:
     """Where every valid node of an ``[N, M]`` batch of trees goes in one planner step.
 
@@ -199,6 +220,7 @@ class _Schedule:
             if c:
                 self.pair_groups.append((t, start, start + c))
                 start += c
+        self.group_sizes = [hi - lo for _, _, groups in levels for _, lo, hi in groups]
         self.n = n
         self.idx = idx
         self.inv = inv
@@ -326,17 +348,26 @@ class CompositionalPlanner(nn.Module):
     def device(self) -> torch.device:
         return self.obs_weight.device
 
-    def obs_gates(self, obs: Tensor, sched: _Schedule) -> Tensor:
+    def per_type(self) -> _PerType:
+        """The stacked parameters split by type (``unbind``), for one or more steps.
+
+        Indexing a stacked parameter per group would cost a full-size gradient per use in the
+        backward pass; one ``unbind`` per forward costs one.
+        """
+        return _PerType(*(getattr(self, name).unbind(0) for name in _PerType._fields))
+
+    def obs_gates(self, obs: Tensor, sched: _Schedule, w: _PerType | None = None) -> Tensor:
         """The GRU input gates from the observation, per node: ``[N, D] -> [n, 3G]``.
 
         ``gru_w_obs[k] · relu(obs_weight[k] · obs + obs_bias[k]) + gru_b_ih[k]``, computed once
         per distinct (type, row) pair, one matmul pair per node type.
         """
+        w = w or self.per_type()
         parts = []
         for k, lo, hi in sched.pair_groups:
             rows = obs.index_select(0, sched.pair_row[lo:hi])
-            enc = torch.relu(F.linear(rows, self.obs_weight[k], self.obs_bias[k]))
-            parts.append(F.linear(enc, self.gru_w_obs[k], self.gru_b_ih[k]))
+            enc = torch.relu(F.linear(rows, w.obs_weight[k], w.obs_bias[k]))
+            parts.append(F.linear(enc, w.gru_w_obs[k], w.gru_b_ih[k]))
         gates = torch.cat(parts) if len(parts) > 1 else parts[0]
         return gates.index_select(0, sched.node_pair)
 
@@ -346,8 +377,8 @@ class CompositionalPlanner(nn.Module):
         return _Schedule(op, children, parent, height, num_nodes, len(self.arity))
 
     def step(self, obs: Tensor, sched: _Schedule, hidden: Tensor | None = None,
-             out: Tensor | None = None, is_init: Tensor | None = None
-             ) -> tuple[Tensor, Tensor, Tensor]:
+             out: Tensor | None = None, is_init: Tensor | None = None,
+             w: _PerType | None = None) -> tuple[Tensor, Tensor, Tensor]:
         """One step for ``N`` rows.
 
         Args:
@@ -356,6 +387,7 @@ class CompositionalPlanner(nn.Module):
             hidden, out: the state after the previous step, ``[N, M, G]`` and ``[N, M, S]``
                 (``None``: zeros).
             is_init: ``[N]`` or ``[N, 1]`` bool; the state of those rows is zeroed first.
+            w: :meth:`per_type` (reuse it over the steps of one forward pass).
 
         Returns:
             ``(embedding [N, G], hidden [N, M, G], out [N, M, S])``.
@@ -363,6 +395,7 @@ class CompositionalPlanner(nn.Module):
         c = self.config
         g, s = c.rnn_hidden, c.out_state
         n_rows, m = sched.shape
+        w = w or self.per_type()
         if hidden is None:
             hidden = obs.new_zeros(n_rows, m, g)
         if out is None:
@@ -377,35 +410,41 @@ class CompositionalPlanner(nn.Module):
         h_prev = hidden.reshape(n_rows * m, g).index_select(0, sched.idx)  # [n, G]
         out_prev = torch.cat([out.reshape(n_rows * m, s), out.new_zeros(1, s)])
         par = out_prev.index_select(0, sched.parent_flat)  # [n, S]  parent out-state at t-1
-        gi_obs = self.obs_gates(obs, sched)  # [n, 3G]
+        gi_obs = self.obs_gates(obs, sched, w)  # [n, 3G]
+        # per-group chunks by split, not slicing: one gradient buffer per tensor, not per group
+        sizes = sched.group_sizes
+        gi_obs_g, par_g, h_prev_g = gi_obs.split(sizes), par.split(sizes), h_prev.split(sizes)
         out_buf = obs.new_zeros(n + 1, s)  # out-states of step t, sorted order; row n = zeros
         hs = []
+        j = 0  # index of the level's first group
         for a, b, groups in sched.levels:
+            level_sizes = sizes[j: j + len(groups)]
+            if self.arity[groups[0][0]]:  # above the leaves every node is an operator
+                kids = out_buf.index_select(0, sched.child_pos[a:b].reshape(-1))
+                kids_g = kids.view(b - a, 2 * s).split(level_sizes)
             gi_parts, gh_parts = [], []
-            for k, lo, hi in groups:
-                gi = torch.addmm(gi_obs[lo:hi], par[lo:hi], self.gru_w_parent[k].t())
+            for q, (k, _, _) in enumerate(groups):
+                gi = torch.addmm(gi_obs_g[j + q], par_g[j + q], w.gru_w_parent[k].t())
                 if self.arity[k]:
                     ko = k - self.op_offset
-                    kids = out_buf.index_select(0, sched.child_pos[lo:hi].reshape(-1))
-                    kids = kids.view(hi - lo, 2 * s)
-                    comb = F.linear(kids, self.combine_weight[ko], self.combine_bias[ko])
-                    gi = torch.addmm(gi, comb, self.gru_w_child[ko].t())
+                    comb = F.linear(kids_g[q], w.combine_weight[ko], w.combine_bias[ko])
+                    gi = torch.addmm(gi, comb, w.gru_w_child[ko].t())
                 gi_parts.append(gi)
-                gh_parts.append(F.linear(h_prev[lo:hi], self.gru_w_hh[k], self.gru_b_hh[k]))
-            gi = torch.cat(gi_parts) if len(gi_parts) > 1 else gi_parts[0]
-            gh = torch.cat(gh_parts) if len(gh_parts) > 1 else gh_parts[0]
-            i_r, i_z, i_n = gi.chunk(3, dim=1)
-            h_r, h_z, h_n = gh.chunk(3, dim=1)
+                gh_parts.append(F.linear(h_prev_g[j + q], w.gru_w_hh[k], w.gru_b_hh[k]))
+            h_old = _cat(h_prev_g[j: j + len(groups)])
+            i_r, i_z, i_n = _cat(gi_parts).chunk(3, dim=1)
+            h_r, h_z, h_n = _cat(gh_parts).chunk(3, dim=1)
             r = torch.sigmoid(i_r + h_r)
             z = torch.sigmoid(i_z + h_z)
             cand = torch.tanh(i_n + r * h_n)
-            h_new = cand + z * (h_prev[a:b] - cand)  # (1 - z) * cand + z * h
+            h_new = cand + z * (h_old - cand)  # (1 - z) * cand + z * h
             outs = [
-                F.linear(h_new[lo - a: hi - a], self.out_weight[k], self.out_bias[k])
-                for k, lo, hi in groups
+                F.linear(h, w.out_weight[k], w.out_bias[k])
+                for h, (k, _, _) in zip(h_new.split(level_sizes), groups, strict=True)
             ]
-            out_buf[a:b] = torch.cat(outs) if len(outs) > 1 else outs[0]
+            out_buf[a:b] = _cat(outs)
             hs.append(h_new)
+            j += len(groups)
         h_buf = torch.cat([*hs, obs.new_zeros(1, g)])  # row n = zeros, for padding
         new_hidden = h_buf.index_select(0, sched.inv).view(n_rows, m, g)
         new_out = out_buf.index_select(0, sched.inv).view(n_rows, m, s)
@@ -436,6 +475,7 @@ class CompositionalPlanner(nn.Module):
             is_init = is_init.reshape(n_rows, t_len)
         fields = [tree[f] for f in _TREE_FIELDS]
         embs, hs, os_ = [], [], []
+        w = self.per_type()
         sched = None
         prev = None
         for t in range(t_len):
@@ -444,7 +484,7 @@ class CompositionalPlanner(nn.Module):
                 sched = self.schedule(*cur)
             prev = cur
             emb, hidden, out = self.step(
-                obs[:, t], sched, hidden, out, None if is_init is None else is_init[:, t]
+                obs[:, t], sched, hidden, out, None if is_init is None else is_init[:, t], w
             )
             embs.append(emb)
             if return_states:

@@ -9,7 +9,7 @@ from torchrl.objectives import A2CLoss
 from torchrl.objectives.value import GAE
 
 from ltl_torchrl.envs import CraftTaskEnv
-from ltl_torchrl.envs.formula_tensors import FormulaTrees
+from ltl_torchrl.envs.formula_tensors import FormulaTrees, tree_tensors
 from ltl_torchrl.ltl import parse
 from ltl_torchrl.models import HIDDEN_KEY, CompositionalPlanner, make_planner_actor_critic
 
@@ -37,11 +37,14 @@ def test_collect_replay_and_a2c_loss():
     assert data.batch_size == (6, 30)
     assert data["is_init"].sum() > 6  # episodes restarted inside the batch
     assert data["next", HIDDEN_KEY].shape == (6, 30, M, 64)
-    # the formula rows match the env's registry
-    ids = data["formula_id"][:, 0].tolist()
-    assert data["formula", "num_nodes"][:, 0].tolist() == [
-        env.base_env.task_formulas[i].size for i in ids
-    ]
+    # the formula rows match the env's registry at every step, across resets
+    registry = env.base_env.task_formulas
+    ids = data["formula_id"].reshape(-1).tolist()
+    expected = tree_tensors([registry[i] for i in ids], M)["formula"]
+    for key in ("op", "children", "parent", "height", "num_nodes"):
+        assert torch.equal(data["formula", key].flatten(0, 1), expected[key]), key
+        assert torch.equal(data["next", "formula", key], data["formula", key]), key
+    assert len(set(ids)) > 1
 
     # recurrent replay reproduces the collected log-probs (resets inside rows)
     replay = data.exclude("logits", "action_log_prob", "planner_embedding").clone()

@@ -1,0 +1,119 @@
+"""Pictures of a Craft world for people: an RGB array and a one-character-per-cell text.
+
+Both take a :class:`~ltl_torchrl.envs.Map`, a :class:`~ltl_torchrl.envs.world.World`, or a
+TensorDict with a ``"world"`` entry (``index`` picks the row of a batch).
+
+Examples:
+    >>> from ltl_torchrl.envs import Map
+    >>> from ltl_torchrl.envs.render import render_rgb, render_text
+    >>> m = Map(agent=(3, 3), facing="up", objects={"apple": (1, 3), "tree": (5, 5)})
+    >>> render_text(m).splitlines()
+    ['.......', '...a...', '.......', '...^...', '.......', '.....T.', '.......']
+    >>> render_rgb(m).shape
+    (240, 224, 3)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.maps import Map
+from ltl_torchrl.ltl.symbols import BASE_ATOMS, FACINGS, ITEMS
+
+CHARS = {"apple": "a", "orange": "o", "pear": "p", "flag": "F", "house": "H", "tree": "T"}
+AGENT_CHARS = {"down": "v", "up": "^", "left": "<", "right": ">"}
+EMPTY_CHAR = "."
+
+COLOURS = {  # RGB
+    "apple": (214, 39, 40),
+    "orange": (255, 150, 30),
+    "pear": (170, 200, 40),
+    "flag": (50, 90, 220),
+    "house": (140, 86, 50),
+    "tree": (30, 120, 50),
+}
+BACKGROUND = (242, 242, 242)
+GRID_LINE = (200, 200, 200)
+AGENT = (40, 40, 40)
+AGENT_MARK = (255, 255, 255)
+
+
+def _layout(state, index: int = 0) -> tuple[np.ndarray, tuple[int, int], int, list[int]]:
+    """``(grid [7,7] ids, (row, col), facing index, inventory counts)`` of one world."""
+    if isinstance(state, Map):
+        grid = np.zeros((W.SIZE, W.SIZE), dtype=np.int64)
+        for name, (r, c) in state.objects.items():
+            grid[r, c] = 1 + BASE_ATOMS.index(name)
+        return grid, state.agent, FACINGS.index(state.facing), [0] * len(ITEMS)
+    if not isinstance(state, W.World):  # a TensorDict with a "world" entry
+        node = state.get("world")
+        state = W.World(*(node.get(k).reshape(-1, *node.get(k).shape[node.batch_dims :])
+                          for k in W.World._fields))
+    grid = state.grid[index].cpu().numpy()
+    r, c = (int(x) for x in state.agent[index])
+    return grid, (r, c), int(state.facing[index]), [int(x) for x in state.inventory[index]]
+
+
+def render_text(state, index: int = 0, inventory: bool = True) -> str:
+    """One character per cell (``a o p F H T`` objects, ``v ^ < >`` the robot, ``.`` empty);
+    with ``inventory``, a last line ``held: ...`` when something is held."""
+    grid, (ar, ac), facing, held = _layout(state, index)
+    rows = []
+    for r in range(W.SIZE):
+        row = []
+        for c in range(W.SIZE):
+            if (r, c) == (ar, ac):
+                row.append(AGENT_CHARS[FACINGS[facing]])
+            elif grid[r, c]:
+                row.append(CHARS[BASE_ATOMS[grid[r, c] - 1]])
+            else:
+                row.append(EMPTY_CHAR)
+        rows.append("".join(row))
+    if inventory and any(held):
+        rows.append("held: " + " ".join(f"{ITEMS[i]}x{k}" for i, k in enumerate(held) if k))
+    return "\n".join(rows)
+
+
+def _triangle(size: int, facing: str) -> np.ndarray:
+    """Bool ``[size, size]`` mask of a triangle pointing towards ``facing``."""
+    y, x = (np.mgrid[0:size, 0:size] + 0.5) / size
+    down = (y >= 0.2) & (y <= 0.8) & (np.abs(x - 0.5) <= 0.3 * (0.8 - y) / 0.6)
+    return {"down": down, "up": down[::-1], "right": down.T, "left": down.T[:, ::-1]}[facing]
+
+
+def render_rgb(state, index: int = 0, cell: int = 32) -> np.ndarray:
+    """``uint8 [H, W, 3]`` picture: the 7x7 grid (``cell`` pixels a side), landmarks as
+    filled cells, items as smaller squares, the robot as a dark square with a white triangle
+    pointing where it faces; under the grid, a strip with the held items."""
+    grid, (ar, ac), facing, held = _layout(state, index)
+    strip = cell // 2
+    img = np.empty((W.SIZE * cell + strip, W.SIZE * cell, 3), dtype=np.uint8)
+    img[:] = BACKGROUND
+    img[: W.SIZE * cell : cell, :] = GRID_LINE
+    img[: W.SIZE * cell, ::cell] = GRID_LINE
+    img[: W.SIZE * cell, -1] = GRID_LINE
+    img[W.SIZE * cell, :] = GRID_LINE
+
+    def box(r: int, c: int, margin: int) -> tuple[slice, slice]:
+        return (slice(r * cell + margin, (r + 1) * cell - margin + 1),
+                slice(c * cell + margin, (c + 1) * cell - margin + 1))
+
+    for r in range(W.SIZE):
+        for c in range(W.SIZE):
+            if grid[r, c]:
+                name = BASE_ATOMS[grid[r, c] - 1]
+                margin = cell // 4 if name in ITEMS else 2
+                img[box(r, c, margin)] = COLOURS[name]
+    img[box(ar, ac, 3)] = AGENT
+    inner = box(ar, ac, 3)
+    side = inner[0].stop - inner[0].start
+    patch = img[inner]
+    patch[_triangle(side, FACINGS[facing])] = AGENT_MARK
+    x = 2
+    for i, count in enumerate(held):
+        for _ in range(count):
+            top = W.SIZE * cell
+            img[top + 2 : top + strip - 1, x : x + strip - 3] = COLOURS[ITEMS[i]]
+            x += strip
+    return img

@@ -1,0 +1,106 @@
+"""Maximum likelihood for the parser, and the generator's reconstruction loss (``J_GEN``).
+
+- :class:`SupervisedLoss`: ``J_SUP = -1/B Σ_b log p(z_b | x_b)`` on the true formulas
+  (teacher forcing through the masked decoder), plus ``α · J_GEN`` when ``gen_coeff > 0``.
+- :class:`GeneratorLoss`: ``J_GEN = -1/B Σ_b log p(x_b | x_b)`` alone, to add to any other
+  objective (REINFORCE: ``J_RL + α J_GEN``; IML: ``J_IML + J_GEN``).
+
+Both are TorchRL ``LossModule``\\ s: ``forward(td)`` returns a tensordict of ``loss_*`` entries
+(their sum is the objective) and detached diagnostics. Input keys (``set_keys`` renames them):
+``tokens [B, T]``, ``length [B]`` (word ids ending in EOS) and, for the supervised loss,
+``target [B, L]`` (post-order formula ids, EOS then PAD).
+
+>>> import torch
+>>> from tensordict import TensorDict
+>>> from ltl_torchrl.ltl import parse
+>>> from ltl_torchrl.models import Parser, ParserConfig, WordVocab
+>>> p = Parser(WordVocab.build(["get the apple"]), ParserConfig(glove=False))
+>>> tokens, length = p.tokenize(["get the apple"])
+>>> target = torch.tensor([p.formulas.encode(parse("F apple"))])
+>>> loss = SupervisedLoss(p, gen_coeff=0.1)
+>>> out = loss(TensorDict(tokens=tokens, length=length, target=target, batch_size=[1]))
+>>> sorted(k for k in out.keys() if k.startswith("loss_"))
+['loss_gen', 'loss_parser']
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.utils import NestedKey
+from torchrl.objectives import LossModule
+
+from ltl_torchrl.models.parser import Parser
+
+
+class GeneratorLoss(LossModule):
+    """``loss_gen = gen_coeff · mean_b -log p(x_b | x_b)`` (the generator decoder)."""
+
+    @dataclass
+    class _AcceptedKeys:
+        tokens: NestedKey = "tokens"
+        length: NestedKey = "length"
+
+    default_keys = _AcceptedKeys
+    out_keys = ["loss_gen"]
+
+    def __init__(self, parser: Parser, gen_coeff: float = 1.0):
+        super().__init__()
+        self.parser, self.gen_coeff = parser, float(gen_coeff)
+        self._tensor_keys = self._AcceptedKeys()
+
+    @property
+    def in_keys(self):
+        return [self.tensor_keys.tokens, self.tensor_keys.length]
+
+    def _encode(self, td: TensorDictBase):
+        return self.parser.encode(td.get(self.tensor_keys.tokens), td.get(self.tensor_keys.length))
+
+    def gen_loss(self, enc, tokens: torch.Tensor) -> torch.Tensor:
+        return self.gen_coeff * self.parser.sentence_nll(enc, tokens).mean()
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        enc = self._encode(td)
+        return TensorDict(loss_gen=self.gen_loss(enc, td.get(self.tensor_keys.tokens)))
+
+
+class SupervisedLoss(GeneratorLoss):
+    """``loss_parser = mean_b -log p(z_b | x_b)`` (+ ``loss_gen`` when ``gen_coeff > 0``).
+
+    Args:
+        parser: the model.
+        gen_coeff: weight α of ``J_GEN`` (0 disables the generator term).
+        max_len: the decoding budget the targets are scored under (default the parser's);
+            a target longer than it has probability 0 and raises.
+    """
+
+    @dataclass
+    class _AcceptedKeys:
+        tokens: NestedKey = "tokens"
+        length: NestedKey = "length"
+        target: NestedKey = "target"
+
+    default_keys = _AcceptedKeys
+    out_keys = ["loss_parser", "loss_gen"]
+
+    def __init__(self, parser: Parser, gen_coeff: float = 0.0, max_len: int | None = None):
+        super().__init__(parser, gen_coeff)
+        self.max_len = max_len
+        self._tensor_keys = self._AcceptedKeys()
+
+    @property
+    def in_keys(self):
+        return [self.tensor_keys.tokens, self.tensor_keys.length, self.tensor_keys.target]
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        enc = self._encode(td)
+        logp = self.parser.formula_log_prob(enc, td.get(self.tensor_keys.target), self.max_len)
+        if not bool(torch.isfinite(logp).all()):
+            raise ValueError("a target formula is not valid under the decoding mask "
+                             f"(longer than max_len={self.max_len or self.parser.config.max_len}?)")
+        out = TensorDict(loss_parser=-logp.mean(), nll=-logp.detach().mean())
+        if self.gen_coeff > 0 and self.parser.generator is not None:
+            out["loss_gen"] = self.gen_loss(enc, td.get(self.tensor_keys.tokens))
+        return out

@@ -1,0 +1,272 @@
+"""The parser (SPEC §5): one encoder, a masked formula decoder and a sentence generator.
+
+``Parser`` holds a :class:`~.vocab.WordVocab`, an :class:`~.encoder.Encoder` (embeddings,
+GloVe-initialised when available, into a 2-layer BiLSTM) and two :class:`~.decoder.AttnDecoder`
+s: ``decoder`` over post-order formula tokens under a :class:`FormulaMask` (every decoded
+sequence is a formula within the length budget), ``generator`` over words under a
+:class:`FreeMask` (reconstruction, ``J_GEN``).
+
+For TorchRL, :func:`make_parser_actor` wraps it as a ``ProbabilisticActor`` whose action is
+the whole token sequence: :class:`FormulaDistribution` samples autoregressively (masked,
+ε-dithered) and teacher-forces in ``log_prob`` — the env is ``envs.parse_env.ParseEnv``.
+
+>>> p = Parser(WordVocab.build(["get the apple"]), ParserConfig(glove=False))
+>>> [f] = p.parse(["get the apple"], mode="greedy", max_len=5)
+>>> f.size <= 5
+True
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import torch
+from tensordict.nn import InteractionType, TensorDictModule
+from torch import Tensor, nn
+from torch.distributions import Distribution
+from torchrl.modules import ProbabilisticActor
+
+from ltl_torchrl.envs.formula_mask import FormulaMask, FreeMask
+from ltl_torchrl.ltl import Formalism, Formula, Vocabulary
+from ltl_torchrl.models.decoder import AttnDecoder, Decoded
+from ltl_torchrl.models.encoder import Encoded, Encoder
+from ltl_torchrl.models.vocab import WordVocab, glove_vectors
+
+KIND = "parser"
+
+
+@dataclasses.dataclass
+class ParserConfig:
+    """Architecture and decoding defaults (sized for 2 CPU cores; the paper used 1000 units)."""
+
+    emb_dim: int = 50  # word embeddings (50: GloVe 6B-50d)
+    enc_hidden: int = 128  # per direction
+    dec_hidden: int = 256
+    dec_emb: int = 32  # formula-token / generator-word input embeddings
+    attn_dim: int = 128
+    layers: int = 2
+    dropout: float = 0.2
+    max_len: int = 20  # formula length budget (tokens); curricula pass their own
+    max_words: int = 100  # longer sentences are cut (a 500-word input still parses)
+    generator: bool = True
+    glove: bool = True  # use GloVe when the optional extra is installed
+    negation: bool = False  # formalism switches (SPEC §1)
+    next: bool = False
+
+
+class Parser(nn.Module):
+    """Encoder + formula decoder (+ generator). See the module docstring."""
+
+    def __init__(self, words: WordVocab, config: ParserConfig | None = None):
+        super().__init__()
+        self.config = cfg = config or ParserConfig()
+        self.words = words
+        self.formulas = Vocabulary(formalism=Formalism(negation=cfg.negation, next=cfg.next))
+        self.encoder = Encoder(len(words), cfg.emb_dim, cfg.enc_hidden, cfg.layers, cfg.dropout)
+        m = self.encoder.output_dim
+        sizes = dict(emb_dim=cfg.dec_emb, hidden=cfg.dec_hidden, layers=cfg.layers,
+                     dropout=cfg.dropout, attn_dim=cfg.attn_dim)
+        self.decoder = AttnDecoder(len(self.formulas), m, **sizes)
+        self.generator = AttnDecoder(len(words), m, **sizes) if cfg.generator else None
+        self._masks: dict[int, FormulaMask] = {}
+
+    def init_embeddings(self) -> str:
+        """GloVe rows for the known words when enabled and installed; returns a log line."""
+        if not self.config.glove:
+            return "GloVe disabled (model.glove=false): word embeddings randomly initialised"
+        vectors, message = glove_vectors(self.words, self.config.emb_dim)
+        if vectors is not None:
+            with torch.no_grad():
+                self.encoder.embed.weight.copy_(vectors)
+        return message
+
+    @property
+    def device(self) -> torch.device:
+        return self.encoder.embed.weight.device
+
+    # ---- encoding ---------------------------------------------------------------------
+    def tokenize(self, sentences: Sequence[str]) -> tuple[Tensor, Tensor]:
+        """``(tokens [N, T], lengths [N])`` on the parser's device."""
+        tokens, lengths = self.words.encode_batch(sentences, self.config.max_words)
+        return tokens.to(self.device), lengths.to(self.device)
+
+    def encode(self, tokens: Tensor, lengths: Tensor) -> Encoded:
+        return self.encoder(tokens, lengths)
+
+    def mask(self, max_len: int | None = None) -> FormulaMask:
+        """The (cached) formula constraint for a length budget (default ``config.max_len``)."""
+        n = int(max_len or self.config.max_len)
+        if n not in self._masks:
+            self._masks[n] = FormulaMask(self.formulas, n, device=self.device)
+        return self._masks[n]
+
+    # ---- likelihoods ------------------------------------------------------------------
+    def formula_log_prob(self, enc: Encoded, targets: Tensor, max_len: int | None = None
+                         ) -> Tensor:
+        """``[N]`` ``log p(z | x)`` of ``targets [N, L]`` (formula ids, EOS then PAD)."""
+        return self.decoder.log_probs(enc, targets, self.mask(max_len)).sum(-1)
+
+    def sentence_nll(self, enc: Encoded, tokens: Tensor) -> Tensor:
+        """``[N]`` generator reconstruction loss ``-log p(x | x)`` (``tokens`` end in EOS)."""
+        if self.generator is None:
+            raise ValueError("this parser has no generator (model.generator=false)")
+        free = FreeMask(len(self.words), tokens.shape[1], device=tokens.device)
+        return -self.generator.log_probs(enc, tokens, free).sum(-1)
+
+    # ---- decoding ---------------------------------------------------------------------
+    def sample(self, enc: Encoded, k: int = 1, max_len: int | None = None,
+               epsilon: float = 0.0, generator: torch.Generator | None = None) -> Decoded:
+        """``k`` formulas per sentence: ``tokens [N * k, max_len + 1]`` (samples adjacent)."""
+        return self.decoder.sample(enc, self.mask(max_len), k, epsilon=epsilon,
+                                   generator=generator)
+
+    def greedy(self, enc: Encoded, max_len: int | None = None) -> Decoded:
+        return self.decoder.sample(enc, self.mask(max_len), greedy=True)
+
+    def beam(self, enc: Encoded, max_len: int | None = None, width: int = 10
+             ) -> tuple[Tensor, Tensor]:
+        """``(tokens [N, W, max_len + 1], scores [N, W])``, best first."""
+        return self.decoder.beam_search(enc, self.mask(max_len), width)
+
+    @torch.no_grad()
+    def parse(self, sentences: Sequence[str], mode: str = "beam", width: int = 10,
+              max_len: int | None = None, batch_size: int = 256) -> list[Formula]:
+        """One formula per sentence (``mode``: ``beam``, ``greedy`` or ``sample``)."""
+        was = self.training
+        self.eval()
+        out: list[Formula] = []
+        try:
+            for i in range(0, len(sentences), batch_size):
+                enc = self.encode(*self.tokenize(sentences[i: i + batch_size]))
+                if mode == "beam":
+                    ids = self.beam(enc, max_len, width)[0][:, 0]
+                elif mode in ("greedy", "sample"):
+                    dec = self.greedy(enc, max_len) if mode == "greedy" else self.sample(
+                        enc, 1, max_len)
+                    ids = dec.tokens
+                else:
+                    raise ValueError(f"unknown decoding mode {mode!r} (beam, greedy, sample)")
+                out.extend(self.formulas.decode(row) for row in ids.tolist())
+        finally:
+            self.train(was)
+        return out
+
+    # ---- checkpoints ------------------------------------------------------------------
+    def payload(self, **extra: Any) -> dict[str, Any]:
+        """``{"kind": "parser", "config", "words", "state_dict", **extra}`` (for torch.save)."""
+        return {"kind": KIND, "config": dataclasses.asdict(self.config),
+                "words": self.words.state_dict(), "state_dict": self.state_dict(), **extra}
+
+    @classmethod
+    def from_payload(cls, payload: Mapping[str, Any]) -> Parser:
+        if payload.get("kind") != KIND:
+            raise ValueError(f"not a parser checkpoint (kind={payload.get('kind')!r})")
+        parser = cls(WordVocab.from_state_dict(payload["words"]),
+                     ParserConfig(**payload["config"]))
+        parser.load_state_dict(payload["state_dict"])
+        return parser
+
+
+def load_parser(path: str | Path, map_location: str | torch.device = "cpu") -> Parser:
+    """A :class:`Parser` from a checkpoint file (``Parser.payload`` saved with torch.save)."""
+    payload = torch.load(path, map_location=map_location, weights_only=True)
+    return Parser.from_payload(payload).eval()
+
+
+# ---- TorchRL: the whole formula as one action ----------------------------------------
+
+
+class FormulaDistribution(Distribution):
+    """A distribution over whole post-order token sequences ``[*B, max_len + 1]``.
+
+    ``sample()`` decodes autoregressively under the mask (with ε-dithering), ``log_prob``
+    teacher-forces ``log p(z | x)`` (differentiable), ``mode``/``deterministic_sample``
+    decode greedily. Built by ``ProbabilisticActor`` from the encoder entries of a tensordict.
+    """
+
+    arg_constraints: dict = {}
+    has_rsample = False
+
+    def __init__(self, memory: Tensor, memory_mask: Tensor, memory_final: Tensor, *,
+                 parser: Parser, max_len: int | None = None, epsilon: float = 0.0):
+        batch = memory.shape[:-2]
+        t, m = memory.shape[-2:]
+        self.parser, self.epsilon = parser, epsilon
+        self.max_len = int(max_len or parser.config.max_len)
+        self.enc = Encoded(memory.reshape(-1, t, m), memory_mask.reshape(-1, t),
+                           memory_final.reshape(-1, *memory_final.shape[-2:]).transpose(0, 1))
+        super().__init__(batch_shape=batch, event_shape=torch.Size([self.max_len + 1]),
+                         validate_args=False)
+
+    def _shape(self, tokens: Tensor, sample_shape: torch.Size) -> Tensor:
+        k = math.prod(sample_shape)
+        n = self.enc.memory.shape[0]
+        tokens = tokens.reshape(n, k, -1).transpose(0, 1)  # [k, N, S]
+        return tokens.reshape(*sample_shape, *self.batch_shape, -1)
+
+    @torch.no_grad()
+    def sample(self, sample_shape: torch.Size | Sequence[int] = torch.Size()) -> Tensor:
+        sample_shape = torch.Size(sample_shape)
+        dec = self.parser.sample(self.enc, math.prod(sample_shape), self.max_len, self.epsilon)
+        return self._shape(dec.tokens, sample_shape)
+
+    @property
+    def mode(self) -> Tensor:
+        with torch.no_grad():
+            return self._shape(self.parser.greedy(self.enc, self.max_len).tokens, torch.Size())
+
+    @property
+    def deterministic_sample(self) -> Tensor:
+        return self.mode
+
+    def log_prob(self, value: Tensor) -> Tensor:
+        lead = value.shape[: value.dim() - 1 - len(self.batch_shape)]
+        k = math.prod(lead)
+        flat = value.reshape(k, -1, value.shape[-1]).transpose(0, 1).reshape(-1, value.shape[-1])
+        enc = self.enc.repeat(k) if k > 1 else self.enc
+        lp = self.parser.formula_log_prob(enc, flat, self.max_len)  # [N * k]
+        return lp.reshape(-1, k).transpose(0, 1).reshape(*lead, *self.batch_shape)
+
+
+class _EncoderModule(nn.Module):
+    """``tokens [*B, T], length [*B] -> memory [*B, T, M], mask [*B, T], final [*B, L, M]``."""
+
+    def __init__(self, parser: Parser):
+        super().__init__()
+        self.parser = parser
+
+    def forward(self, tokens: Tensor, length: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        lead, t = tokens.shape[:-1], tokens.shape[-1]
+        enc = self.parser.encode(tokens.reshape(-1, t), length.reshape(-1))
+        final = enc.final.transpose(0, 1)  # [N, L, M]
+        return (enc.memory.reshape(*lead, t, -1), enc.mask.reshape(*lead, t),
+                final.reshape(*lead, *final.shape[1:]))
+
+
+def make_parser_actor(parser: Parser, max_len: int | None = None, epsilon: float = 0.0,
+                      spec=None) -> ProbabilisticActor:
+    """``ProbabilisticActor`` reading ``tokens``/``length`` and writing ``action`` (the formula
+    ids) and ``action_log_prob``; every ``actor.get_dist(td).log_prob(td["action"])`` is the
+    teacher-forced ``log p(z | x)``.
+
+    >>> from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv
+    >>> p = Parser(WordVocab.build(["get the apple"]), ParserConfig(glove=False))
+    >>> env = ParseEnv([p.words.encode("get the apple")], FormulaRewards([[[set()]]]),
+    ...                max_len=7, batch_size=[1, 4], seed=0)
+    >>> td = env.rollout(1, make_parser_actor(p, max_len=7, epsilon=0.15))
+    >>> td["action"].shape, td["action_log_prob"].shape
+    (torch.Size([1, 4, 1, 8]), torch.Size([1, 4, 1]))
+    """
+    keys = ["memory", "memory_mask", "memory_final"]
+    module = TensorDictModule(_EncoderModule(parser), in_keys=["tokens", "length"],
+                              out_keys=keys)
+    return ProbabilisticActor(
+        module, in_keys=keys, out_keys=["action"], spec=spec,
+        distribution_class=FormulaDistribution,
+        distribution_kwargs={"parser": parser, "max_len": max_len, "epsilon": epsilon},
+        return_log_prob=True, default_interaction_type=InteractionType.RANDOM,
+    )
