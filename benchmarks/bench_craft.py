@@ -106,11 +106,12 @@ def main() -> None:
     print(f"torch {torch.__version__}, threads {torch.get_num_threads()}, "
           f"best of {r} x {s / r:.1f} s\n")
     print("| N | CraftEnv steps/s | per-world speedup vs N=1 | world functions steps/s "
-          "| speedup |")
-    print("|---:|---:|---:|---:|---:|")
+          "| speedup | EnvBase + TensorDict overhead per call |")
+    print("|---:|---:|---:|---:|---:|---:|")
     for n, env_rate, world_rate in rows:
+        overhead = (n / env_rate - n / world_rate) * 1e6
         print(f"| {n} | {env_rate:,.0f} | {env_rate / env1:,.0f}x | {world_rate:,.0f} "
-              f"| {world_rate / world1:,.0f}x |")
+              f"| {world_rate / world1:,.0f}x | {overhead:,.0f} us |")
     print(f"\nCraftTaskEnv, N=1024, pool of {args.pool} sampled formulas: "
           f"{task_rate:,.0f} steps/s ({task_env._table.num_states} DFA states, "
           f"{task_env._table.size:,} table entries)")

@@ -50,7 +50,7 @@ def _generate(args) -> None:
 def _stats(args) -> None:
     directory = args.dir
     if not os.path.isdir(directory):
-        raise DatasetError(directory, 0, "dir", "not a directory")
+        raise ValueError(f"{directory}: not a directory")
     splits = {s: load_commands(os.path.join(directory, f"{s}.jsonl")) for s in SPLITS}
     stats = dataset_stats(splits)
     print(stats_table(stats))

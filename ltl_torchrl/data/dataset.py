@@ -33,6 +33,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import torch
+from tqdm.auto import tqdm
 
 from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.maps import layout_to_maps
@@ -129,12 +130,10 @@ def generate(
 
     slots = [draw() for _ in range(num_commands)]
     budget = 20 * num_commands + 100  # replacements allowed before giving up
-    from tqdm.auto import tqdm
-
     bar = tqdm(total=num_commands, desc=f"{variant} commands", unit="cmd", disable=not progress)
     pending = list(range(num_commands))
     rounds = 0
-    cache = TransitionCache()  # DFA transitions learnt in one round serve the next ones
+    cache = TransitionCache()  # transitions learnt in one round serve the next ones
     while pending:
         rounds += 1
         rows = [i for i in pending for _ in range(demos - len(slots[i].demos))]

@@ -76,12 +76,13 @@ class CraftEnv(EnvBase):
           reset row); ``env.reset(td, set_state=True)`` starts from the
           ``("world", "grid"/"agent"/"facing"[/"inventory"])`` entries of ``td``.
         - A ``"_reset"`` mask resets only the marked rows; the other rows are returned as they
-          were in the input (or as blanks when the input carries no world, as in collectors'
-          auto-resets, where TorchRL keeps the old rows itself).
+          were in the input (when the input carries no world, as in collectors' auto-resets
+          where TorchRL keeps the old rows itself, they are filler).
 
     Examples:
         >>> import torch
         >>> from ltl_torchrl.envs import CraftEnv, Map
+        >>> from ltl_torchrl.ltl import ACTIONS
         >>> env = CraftEnv(batch_size=[4], seed=0)
         >>> td = env.rollout(3)
         >>> td["next", "propositions"].shape
@@ -317,15 +318,22 @@ class CraftEnv(EnvBase):
         if rows is None:
             return self._to_tensordict(world, obs, batch, extra)
         n = batch.numel()
-        if tensordict is not None and "world" in tensordict.keys():
-            base = self.world_from_tensordict(tensordict)
-            base_obs = W.observe(base)
-        else:  # auto-reset: TorchRL keeps the other rows itself, so blanks do
-            base = W.World(*(x.new_zeros(n, *x.shape[1:]) for x in world))
-            base_obs = W.Observation(*(x.new_zeros(n, *x.shape[1:]) for x in obs))
+        if tensordict is None or "world" not in tensordict.keys():
+            # auto-reset (the input holds only "_reset"): TorchRL keeps the other rows itself,
+            # so they may hold anything; here, copies of a reset row (one gather per entry)
+            order = torch.arange(len(rows), device=rows.device)
+            spread = rows.new_zeros(n).index_copy_(0, rows, order)
+
+            def take(x: torch.Tensor) -> torch.Tensor:
+                return x.index_select(0, spread)
+
+            world, obs = W.World(*map(take, world)), W.Observation(*map(take, obs))
+            return self._to_tensordict(world, obs, batch, {k: take(x) for k, x in extra.items()})
+        base = self.world_from_tensordict(tensordict)
+        base_obs = W.observe(base)
         base_extra = {}
         for key, x in extra.items():
-            old = None if tensordict is None else tensordict.get(key, None)
+            old = tensordict.get(key, None)
             base_extra[key] = (
                 x.new_zeros(n, *x.shape[1:]) if old is None else _rows(old, n, len(batch))
             )

@@ -37,6 +37,9 @@ class CraftTaskEnv(CraftEnv):
     satisfied or already dead at step 0 is redrawn (a new map each attempt, a new formula every
     ``formula_patience`` attempts when formulas are drawn, at most ``max_redraws`` attempts).
     Rows reset from given maps (``reset(maps=...)``, ``set_state=True``) are never redrawn.
+    Formulas that no start can leave undecided are never drawn: at step 0 no item is held and
+    no ``closer_*`` holds, so e.g. every ``G P`` is satisfied or violated by the one-step trace
+    (they stay usable through ``reset(formulas=...)``).
 
     Args:
         sampler (callable, optional): ``sampler(rng: random.Random) -> Formula``.
@@ -61,7 +64,8 @@ class CraftTaskEnv(CraftEnv):
     - ``formula_id`` ``[*B]`` int64 (observation and state): index into ``env.formulas`` (the
       formula as given) and ``env.task_formulas`` (the one checked: grounded if ``ground``).
       The planner builds its network from ``env.task_formulas[formula_id]``. The registry
-      lives in the env object: ids are only meaningful for the env (process) that made them.
+      lives in the env object: ids are only meaningful for the env (process) that made them;
+      envs built with the same ``formulas`` list (and no new formula) agree on them.
     - ``dfa_state`` ``[*B]`` int64 (observation and state): an opaque id of the (formula, DFA
       state) pair, into the env's transition table.
 
@@ -92,7 +96,7 @@ class CraftTaskEnv(CraftEnv):
         (1.0, True)
     """
 
-    REDRAW_CANDIDATES = 8  # maps drawn at once per bad start
+    CANDIDATES = 8  # maps drawn at once per start to find (rejection sampling)
 
     def __init__(
         self,
@@ -249,14 +253,11 @@ class CraftTaskEnv(CraftEnv):
         else:
             formula_id = self._draw_ids(k)
 
-        given_map = maps is not None or set_state
-        if given_map:
+        if maps is not None or set_state:  # given maps are never redrawn
             world, obs = self._start_rows(tensordict, batch, rows, set_state, maps, None)
+            state = self._start_states(formula_id, obs)
         else:
-            world, obs = W.sample(k, self._generator, self._required[formula_id], self.place_prob)
-        state = self._start_states(formula_id, obs)
-        if not given_map:
-            world, obs, formula_id, state = self._redraw(world, obs, formula_id, state, draw)
+            world, obs, formula_id, state = self._sample_starts(formula_id, draw)
 
         out = self._merge_rows(
             tensordict, batch, rows, world, obs, {"formula_id": formula_id, "dfa_state": state}
@@ -271,35 +272,45 @@ class CraftTaskEnv(CraftEnv):
         t = self._table
         return t.step(t.initial[formula_id], t.letters(formula_id, obs.propositions))
 
-    def _redraw(self, world, obs, formula_id, state, draw_formulas: bool):
-        """Redraw the rows whose task is decided at step 0 (satisfied or dead).
+    def _sample_starts(self, formula_id: torch.Tensor, draw_formulas: bool):
+        """Sampled step-0 worlds for ``formula_id [k]`` that leave the task undecided.
 
-        Each attempt draws ``REDRAW_CANDIDATES`` maps per bad row at once and keeps the first
-        good one; every ``formula_patience``-th attempt also draws a new formula for the row.
+        Each attempt draws ``CANDIDATES`` maps per row still to fill and keeps the first whose
+        start is neither satisfied nor dead; every ``formula_patience``-th attempt also draws
+        a new formula for those rows (when formulas are drawn). After ``max_redraws``
+        attempts, the rows left keep a decided start (with a warning).
         """
-        t, c = self._table, self.REDRAW_CANDIDATES
-        for attempt in range(1, self.max_redraws + 1):
-            bad = (t.accepting[state] | t.dead[state]).nonzero().squeeze(-1)
-            m = bad.numel()
-            if m == 0:
-                return world, obs, formula_id, state
-            ids = formula_id[bad]
-            if draw_formulas and attempt % self.formula_patience == 0:
+        t, c = self._table, self.CANDIDATES
+        todo = torch.arange(formula_id.numel(), device=formula_id.device)  # rows to fill
+        world = obs = state = None
+        for attempt in range(self.max_redraws + 1):
+            m = todo.numel()
+            ids = formula_id.index_select(0, todo)
+            if draw_formulas and attempt and attempt % self.formula_patience == 0:
                 ids = self._draw_ids(m)
             ids = ids.repeat_interleave(c)  # [m * c] candidates
             w, o = W.sample(m * c, self._generator, self._required[ids], self.place_prob)
             s = self._start_states(ids, o)
             good = ~(t.accepting[s] | t.dead[s]).view(m, c)
-            pick = torch.arange(m, device=bad.device) * c + good.to(torch.uint8).argmax(1)
+            pick = torch.arange(m, device=todo.device) * c + good.to(torch.uint8).argmax(1)
 
-            def put(x, y, bad=bad, pick=pick):
-                return x.index_copy(0, bad, y.index_select(0, pick))
+            def take(x, pick=pick):
+                return x.index_select(0, pick)
 
-            world = W.World(*map(put, world, w))
-            obs = W.Observation(*map(put, obs, o))
-            formula_id = put(formula_id, ids)
-            state = put(state, s)
-        if (t.accepting[state] | t.dead[state]).any() and not self._redraw_warned:
+            if world is None:  # first attempt: every row
+                world, obs = W.World(*map(take, w)), W.Observation(*map(take, o))
+                formula_id, state = take(ids), take(s)
+            else:
+
+                def put(x, y, todo=todo, take=take):
+                    return x.index_copy(0, todo, take(y))
+
+                world, obs = W.World(*map(put, world, w)), W.Observation(*map(put, obs, o))
+                formula_id, state = put(formula_id, ids), put(state, s)
+            todo = todo[~good.any(1)]
+            if todo.numel() == 0:
+                return world, obs, formula_id, state
+        if not self._redraw_warned:
             self._redraw_warned = True
             warnings.warn(
                 f"CraftTaskEnv: some episodes start decided after {self.max_redraws} redraws "

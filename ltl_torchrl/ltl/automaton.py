@@ -1,10 +1,9 @@
 """A DFA per formula, determinised lazily from progression: one shared, cached automaton per
 formula, so checking many traces (env steps, demos, oracle search) costs a dict lookup a step.
 
-Each state's transitions are computed at once as a multi-terminal decision diagram over the
-propositions of the current letter (terminals: successor obligations), by running the
-progression rules in a diagram algebra.  Only the propositions that matter are tested, so
-exploring a state costs its number of distinct behaviours, not ``2**k`` letters.
+Each state's transitions are computed at once as a decision diagram (``diagrams.py``) over
+the propositions of the current letter, so exploring a state costs its number of distinct
+behaviours, not ``2**k`` letters.
 """
 
 from __future__ import annotations
@@ -15,111 +14,12 @@ from functools import lru_cache
 
 import numpy as np
 
+from .diagrams import Diagrams, Node
 from .formula import Formula
-from .progression import (
-    FALSE_D,
-    TRUE_D,
-    dnf_and,
-    dnf_final,
-    dnf_formula,
-    dnf_not,
-    dnf_or,
-    step_state,
-    to_dnf,
-)
+from .progression import FALSE_D, TRUE_D, dnf_final, dnf_formula, step_state, to_dnf
 from .symbols import PROPOSITIONS
 
 _PROP_INDEX = {p: i for i, p in enumerate(PROPOSITIONS)}
-
-
-class _Node:
-    """A decision node: test proposition ``j`` (``props[j]``), go ``lo`` if false, ``hi`` if true."""
-
-    __slots__ = ("var", "lo", "hi")
-
-    def __init__(self, var: int, lo, hi):
-        self.var, self.lo, self.hi = var, lo, hi
-
-
-class _Diagrams:
-    """Hash-consed decision diagrams whose terminals are DNFs (one step's successors).
-
-    Variables are proposition indices (tested in increasing order); every node and terminal is
-    canonical, so identity is equality and ``lo is hi`` nodes never exist.
-    """
-
-    def __init__(self, bit_of: dict[str, int]):
-        self.index = {p: b.bit_length() - 1 for p, b in bit_of.items()}
-        self.nodes: dict[tuple, _Node] = {}
-        self.terms: dict = {TRUE_D: TRUE_D, FALSE_D: FALSE_D}
-        self.memo: dict[tuple, object] = {}  # (and?, id(u), id(v)) -> result; operands stay alive
-        self.steps: dict = {}  # formula -> diagram of its progression step
-
-    def term(self, d):
-        return self.terms.setdefault(d, d)
-
-    def node(self, var: int, lo, hi):
-        if lo is hi:
-            return lo
-        key = (var, id(lo), id(hi))
-        n = self.nodes.get(key)
-        if n is None:
-            n = self.nodes[key] = _Node(var, lo, hi)
-        return n
-
-    def atom(self, p: str):
-        return self.node(self.index[p], FALSE_D, self.term(TRUE_D))
-
-    def and_(self, u, v):
-        if u is v or v is TRUE_D:
-            return u
-        if u is TRUE_D:
-            return v
-        if u is FALSE_D or v is FALSE_D:
-            return FALSE_D
-        return self._apply(True, u, v)
-
-    def or_(self, u, v):
-        if u is v or v is FALSE_D:
-            return u
-        if u is FALSE_D:
-            return v
-        if u is TRUE_D or v is TRUE_D:
-            return TRUE_D
-        return self._apply(False, u, v)
-
-    def _apply(self, conj: bool, u, v):
-        """``u & v`` (``conj``) or ``u | v`` by Shannon expansion on the first tested variable."""
-        iu, iv = id(u), id(v)
-        key = (conj, iu, iv) if iu < iv else (conj, iv, iu)
-        r = self.memo.get(key)
-        if r is not None:
-            return r
-        un, vn = type(u) is _Node, type(v) is _Node
-        if not un and not vn:
-            r = self.term(dnf_and(u, v) if conj else dnf_or(u, v))
-        else:
-            op = self.and_ if conj else self.or_
-            if un and (not vn or u.var <= v.var):
-                if vn and v.var == u.var:
-                    r = self.node(u.var, op(u.lo, v.lo), op(u.hi, v.hi))
-                else:
-                    r = self.node(u.var, op(u.lo, v), op(u.hi, v))
-            else:
-                r = self.node(v.var, op(u, v.lo), op(u, v.hi))
-        self.memo[key] = r
-        return r
-
-    def not_(self, u):
-        key = (None, id(u), 0)
-        r = self.memo.get(key)
-        if r is None:
-            if type(u) is _Node:
-                r = self.node(u.var, self.not_(u.lo), self.not_(u.hi))
-            else:
-                r = self.term(dnf_not(u))
-            self.memo[key] = r
-        return r
 
 
 def _positive_without_next(f: Formula) -> bool:
@@ -156,6 +56,9 @@ class DFA:
     def __new__(cls, formula: Formula) -> DFA:
         return dfa_for(formula)
 
+    def __reduce__(self):  # unpickles to the (cached) DFA of the same formula
+        return (dfa_for, (self.formula,))
+
     @classmethod
     def _build(cls, formula: Formula) -> DFA:
         if not isinstance(formula, Formula):
@@ -168,7 +71,7 @@ class DFA:
         )
         self.prop_indices = tuple(_PROP_INDEX.get(p, -1) for p in self.props)
         self._bit = {p: 1 << j for j, p in enumerate(self.props)}
-        self._diagrams = _Diagrams(self._bit)
+        self._diagrams = Diagrams(self._bit)
         self._ids: dict = {}  # DNF -> state, for states after at least one letter
         self._dnfs: list = []
         self._accepting: list[bool] = []
@@ -213,7 +116,7 @@ class DFA:
             mask, stack, seen = 0, [root], set()
             while stack:
                 n = stack.pop()
-                if type(n) is _Node and id(n) not in seen:
+                if type(n) is Node and id(n) not in seen:
                     seen.add(id(n))
                     mask |= 1 << n.var
                     stack += (n.lo, n.hi)
@@ -223,7 +126,7 @@ class DFA:
     def _successor(self, state: int, letter: int) -> int:
         """Follow the diagram for ``letter`` and cache the transition."""
         n = self._root(state)
-        while type(n) is _Node:
+        while type(n) is Node:
             n = n.hi if letter >> n.var & 1 else n.lo
         nxt = self._state_of(n)
         self._trans[state][letter & self._masks[state]] = nxt
@@ -237,7 +140,7 @@ class DFA:
             memo: dict[int, object] = {}
 
             def conv(n):
-                if type(n) is not _Node:
+                if type(n) is not Node:
                     return self._state_of(n)
                 r = memo.get(id(n))
                 if r is None:
@@ -252,7 +155,7 @@ class DFA:
         out, stack, seen = set(), [self._root(state)], set()
         while stack:
             n = stack.pop()
-            if type(n) is _Node:
+            if type(n) is Node:
                 if id(n) not in seen:
                     seen.add(id(n))
                     stack += (n.lo, n.hi)
@@ -271,6 +174,7 @@ class DFA:
                     seen.add(t)
                     queue.append(t)
         self._explored = True
+        self._diagrams = None  # every root is built: the construction tables can go
         return self
 
     # ---- queries ---------------------------------------------------------------------
@@ -280,13 +184,16 @@ class DFA:
         return len(self._dnfs)
 
     def step(self, state: int, letter: int) -> int:
+        """The state after reading ``letter`` in ``state`` (cached per tested bits)."""
         nxt = self._trans[state].get(letter & self._masks[state])
         return self._successor(state, letter) if nxt is None else nxt
 
     def accepting(self, state: int) -> bool:
+        """Whether the trace read so far satisfies the formula."""
         return self._accepting[state]
 
     def dead(self, state: int) -> bool:
+        """Whether no continuation (including the empty one) can satisfy the formula."""
         if not self._dnfs[state]:
             return True
         if self._dead_is_false:
@@ -335,6 +242,14 @@ class DFA:
                 b |= 1 << j
         return b
 
+    def letters_from_array(self, propositions: np.ndarray) -> np.ndarray:
+        """Letters ``[...]`` int64 of env propositions ``[..., 12]`` bool (``PROPOSITIONS``
+        order); names outside ``PROPOSITIONS`` count as false."""
+        cols = [i for i in self.prop_indices if i >= 0]
+        weights = np.array([1 << j for j, i in enumerate(self.prop_indices) if i >= 0],
+                           dtype=np.int64)
+        return (np.asarray(propositions)[..., cols].astype(np.int64) * weights).sum(-1)
+
     def run_letters(self, letters: Iterable[int]) -> list[bool]:
         """Acceptance after each letter."""
         out, s = [], 0
@@ -382,7 +297,7 @@ class DFA:
             stack = [(self._root(s), np.arange(1 << k))]
             while stack:
                 n, letters = stack.pop()
-                if type(n) is _Node:
+                if type(n) is Node:
                     on = (letters >> n.var & 1).astype(bool)
                     stack += ((n.lo, letters[~on]), (n.hi, letters[on]))
                 else:
@@ -395,9 +310,12 @@ class DFA:
         return f"DFA({str(self.formula)!r}, props={self.props}, states={self.num_states})"
 
 
-@lru_cache(maxsize=4096)
+@lru_cache(maxsize=1024)
 def dfa_for(formula: Formula) -> DFA:
-    """The shared lazily-built DFA of ``formula`` (LRU-cached; ``DFA(f)`` calls this)."""
+    """The shared lazily-built DFA of ``formula`` (``DFA(f)`` calls this).
+
+    LRU-cached, 1024 automata (typically ~0.1 MB each); ``dfa_for.cache_clear()`` frees them.
+    """
     return DFA._build(formula)
 
 

@@ -105,9 +105,8 @@ class _Parser:
             self.i += 1
             nxt = self.toks[self.i]
             if nxt[0] in ("end", ")", "binary"):
-                raise self.error(
-                    f"unexpected {_describe(nxt[0], nxt[1])}", nxt[2], f" (operand of {op!r} missing)"
-                )
+                what = f"unexpected {_describe(nxt[0], nxt[1])}"
+                raise self.error(what, nxt[2], f" (operand of {op!r} missing)")
             right = self.expression(PRECEDENCE[op] + (0 if op in RIGHT_ASSOC else 1))
             left = Formula(op, (left, right))
 
@@ -142,9 +141,8 @@ class _Parser:
             return Formula(value)
         if kind == "const":
             return Formula(value)
-        raise self.error(
-            f"unexpected {_describe(kind, value)}", pos, " (expected an atom, unary operator or '(')"
-        )
+        detail = " (expected an atom, unary operator or '(')"
+        raise self.error(f"unexpected {_describe(kind, value)}", pos, detail)
 
     def parse(self) -> Formula:
         if not self.text.strip():
@@ -178,13 +176,12 @@ def parse(
 
 def from_rpn(
     tokens: Iterable[str],
-    atoms: Collection[str] | None = None,
+    atoms: Collection[str] | None = PROPOSITIONS,
     formalism: Formalism | None = None,
 ) -> Formula:
     """Build a formula from post-order tokens; ``LTLSyntaxError.position`` is a token index.
 
-    ``atoms=None`` (default) accepts any name that is not an operator; ``formalism`` as in
-    ``parse``.
+    ``atoms`` and ``formalism`` as in ``parse`` (``atoms=None``: any identifier).
     """
     toks = list(tokens)
     text = " ".join(toks)

@@ -17,7 +17,9 @@ from .formula import Formula
 from .symbols import BASE_ATOMS, PAPER, Formalism
 
 CLASSES = ("safety", "guarantee", "obligation", "recurrence", "persistence", "reactivity")
-PREFIXES = {"safety": ("G",), "guarantee": ("F",), "recurrence": ("G", "F"), "persistence": ("F", "G")}
+PREFIXES = {  # component shapes, outermost operator first
+    "safety": ("G",), "guarantee": ("F",), "recurrence": ("G", "F"), "persistence": ("F", "G"),
+}
 COMPOUND = {"obligation": ("safety", "guarantee"), "reactivity": ("recurrence", "persistence")}
 PAPER_CLASS_COUNTS = {  # paper Table 1, 1,000 machine-generated commands
     "guarantee": 204, "safety": 264, "recurrence": 243,
@@ -83,6 +85,8 @@ def sample_formula(
     """
     if cls not in CLASSES:
         raise ValueError(f"unknown class {cls!r}; expected one of {CLASSES}")
+    if not 0 <= p_more < 1:
+        raise ValueError(f"p_more must be in [0, 1), got {p_more}")
     kinds = list(COMPOUND.get(cls, (cls,)))
     required = len(kinds)
     while rng.random() < p_more:

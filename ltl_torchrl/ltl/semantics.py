@@ -53,9 +53,11 @@ def _values(f: Formula, trace: Sequence[Collection[str]], n: int, memo: dict) ->
         else:
             v = [op in s for s in trace]
     elif op == "&":
-        v = [x and y for x, y in zip(_values(ch[0], trace, n, memo), _values(ch[1], trace, n, memo))]
+        left, right = _values(ch[0], trace, n, memo), _values(ch[1], trace, n, memo)
+        v = [x and y for x, y in zip(left, right, strict=True)]
     elif op == "|":
-        v = [x or y for x, y in zip(_values(ch[0], trace, n, memo), _values(ch[1], trace, n, memo))]
+        left, right = _values(ch[0], trace, n, memo), _values(ch[1], trace, n, memo)
+        v = [x or y for x, y in zip(left, right, strict=True)]
     elif op == "!":
         v = [not x for x in _values(ch[0], trace, n, memo)]
     elif op == "X":

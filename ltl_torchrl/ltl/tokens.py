@@ -22,7 +22,7 @@ import numpy as np
 
 from .formula import Formula
 from .parser import from_rpn
-from .symbols import BASE_ATOMS, Formalism
+from .symbols import BASE_ATOMS, PAPER, Formalism
 
 SPECIALS = ("<pad>", "<bos>", "<eos>")
 PAD, BOS, EOS = 0, 1, 2
@@ -42,7 +42,7 @@ class Vocabulary:
 
     PAD, BOS, EOS = PAD, BOS, EOS
 
-    def __init__(self, atoms: Sequence[str] = BASE_ATOMS, formalism: Formalism = Formalism()):
+    def __init__(self, atoms: Sequence[str] = BASE_ATOMS, formalism: Formalism = PAPER):
         self.atoms = tuple(atoms)
         self.formalism = formalism
         self.unary = formalism.unary
@@ -103,7 +103,7 @@ class Vocabulary:
                 toks.append(f"<id {i}>")
             else:
                 toks.append(self.tokens[i])
-        return from_rpn(toks)
+        return from_rpn(toks, atoms=None)  # the vocabulary already fixed the atoms
 
     def prefix_depth(self, ids: Iterable[int]) -> int:
         """Operand-stack depth after the formula tokens of ``ids`` (BOS/PAD ignored)."""
@@ -121,8 +121,14 @@ class Vocabulary:
             | (self.is_eos & (d == 1))
         )
 
-    def valid_next(self, depth: int, remaining: int, max_depth: int | None = None) -> np.ndarray:
-        """``[V]`` bool: tokens that keep the prefix completable within ``remaining`` tokens."""
+    def valid_next(
+        self, prefix_or_depth: int | Iterable[int], remaining: int, max_depth: int | None = None
+    ) -> np.ndarray:
+        """``[V]`` bool: tokens that keep the prefix completable within ``remaining`` more
+        formula tokens.  Pass the stack depth, or the prefix ids to compute it."""
+        depth = prefix_or_depth
+        if not isinstance(depth, (int, np.integer)):
+            depth = self.prefix_depth(depth)
         return self._mask(np.int64(depth), np.int64(remaining), max_depth)
 
     def valid_next_batch(self, depth, remaining, max_depth: int | None = None) -> np.ndarray:

@@ -221,3 +221,16 @@ def test_maps_and_tensors_round_trip():
 def test_invalid_maps_raise(kwargs):
     with pytest.raises(ValueError):
         Map(**kwargs)
+
+
+def test_collector_with_auto_resets():
+    from torchrl.collectors import Collector
+
+    env = CraftEnv(batch_size=[4], seed=0)
+    collector = Collector(env, None, frames_per_batch=4 * 45, total_frames=4 * 45)
+    data = next(iter(collector))
+    collector.shutdown()
+    assert data.batch_size == (4, 45)
+    steps = data["world", "steps"]
+    assert (steps[:, 20] == 0).all() and (steps[:, 40] == 0).all()  # restarted at the horizon
+    assert (data["next", "world", "steps"] == steps + 1).all()

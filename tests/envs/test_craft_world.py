@@ -273,9 +273,9 @@ def _check_lockstep(n: int, steps: int, place_prob: float, seed: int, through_en
 
 
 def test_lockstep_with_reference_world_functions():
-    picked = _check_lockstep(n=1000, steps=30, place_prob=0.9, seed=0, through_env=False)
-    assert picked > 300  # the rules of `use` were exercised
+    picked = _check_lockstep(n=2000, steps=30, place_prob=0.9, seed=0, through_env=False)
+    assert picked > 600  # the rules of `use` were exercised
 
 
 def test_lockstep_with_reference_through_the_env():
-    _check_lockstep(n=1000, steps=20, place_prob=W.PLACE_PROB, seed=1, through_env=True)
+    _check_lockstep(n=1500, steps=20, place_prob=W.PLACE_PROB, seed=1, through_env=True)

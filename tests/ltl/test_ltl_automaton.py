@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pickle
 from collections import deque
 
 import numpy as np
@@ -158,3 +159,26 @@ def test_run_letters_reports_each_prefix():
     dfa = DFA(P("F a & F b"))
     a, b = 1 << dfa.props.index("a"), 1 << dfa.props.index("b")
     assert dfa.run_letters([0, a, 0, b, 0]) == [False, False, False, True, True]
+
+
+def test_letters_from_array_matches_letter_from_vector():
+    dfa = DFA(P("F (closer_tree U tree) & G (apple | zeta)"))
+    rng = np.random.default_rng(0)
+    rows = rng.random((32, len(PROPOSITIONS))) < 0.5
+    letters = dfa.letters_from_array(rows)
+    assert letters.shape == (32,)
+    assert letters.tolist() == [dfa.letter_from_vector(r) for r in rows]
+
+
+def test_constant_formulas():
+    t, f = DFA(P("true")), DFA(P("false"))
+    assert t.props == () and t.accepting(t.step(0, 0)) and not t.dead(0)
+    assert f.dead(0) and not f.accepting(f.step(0, 0))
+    nxt, acc, dead = t.tables()
+    assert nxt.shape == (2, 1) and acc.tolist() == [False, True] and not dead.any()
+
+
+def test_pickled_dfa_is_the_shared_one():
+    dfa = DFA(P("G (a U b)"))
+    dfa.step(0, 1)
+    assert pickle.loads(pickle.dumps(dfa)) is dfa

@@ -128,7 +128,8 @@ def _rewrite(f: Formula, rng: random.Random) -> Formula:
 
 
 @settings(max_examples=100, deadline=None)
-@given(formulas(atoms=("a", "b", "c"), formalism=FULL, max_leaves=6), st.randoms(use_true_random=False))
+@given(formulas(atoms=("a", "b", "c"), formalism=FULL, max_leaves=6),
+       st.randoms(use_true_random=False))
 def test_rewrites_are_proved_equivalent(f, rng):
     g = _rewrite(f, rng)
     assert equivalent(f, g), (str(f), str(g), distinguishing_trace(f, g))

@@ -149,7 +149,7 @@ def test_print_parse_round_trip(f):
 @settings(max_examples=300, deadline=None)
 @given(formulas(formalism=FULL, max_leaves=8, constants=True))
 def test_rpn_round_trip(f):
-    assert from_rpn(f.rpn()) is f
+    assert from_rpn(f.rpn(), atoms=None) is f
     assert len(f.rpn()) == f.size
 
 
@@ -229,14 +229,18 @@ def test_parse_errors_name_the_position(text, position, fragment):
 )
 def test_from_rpn_errors(tokens, position, fragment):
     with pytest.raises(LTLSyntaxError) as info:
-        from_rpn(tokens)
+        from_rpn(tokens, atoms=None)
     assert info.value.position == position
     assert fragment in str(info.value)
 
 
 def test_from_rpn_atom_restriction():
     with pytest.raises(LTLSyntaxError, match="unknown atom 'x' at token 0"):
-        from_rpn(["x", "F"], atoms=BASE_ATOMS)
+        from_rpn(["x", "F"])  # default: PROPOSITIONS, like parse
+    with pytest.raises(LTLSyntaxError, match="unknown atom 'closer_tree' at token 1"):
+        from_rpn(["tree", "closer_tree", "U"], atoms=BASE_ATOMS)
+    assert from_rpn(["closer_tree", "tree", "U"]) is U(Atom("closer_tree"), Atom("tree"))
+    assert from_rpn(["x", "F"], atoms=None) is F(Atom("x"))
     assert from_rpn(["true", "F"], atoms=BASE_ATOMS) is F(TRUE)
 
 

@@ -4,7 +4,7 @@ and every token outside the mask is a dead end."""
 from __future__ import annotations
 
 import random
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import pytest
@@ -74,7 +74,7 @@ def test_encode_batch_pads():
     assert list(out[0]) == [v.index["apple"], v.index["F"], EOS, PAD, PAD]
 
 
-@lru_cache(maxsize=None)
+@cache
 def _completable(d: int, r: int, max_depth: int) -> bool:
     """Independent oracle: can a stack of depth d become one formula with <= r more tokens?"""
     if d == 1:
@@ -129,7 +129,7 @@ def test_masked_random_walks_are_formulas_within_budget(formalism):
             ids.append(tok)
             depth += int(v.depth_delta[tok])
         assert len(ids) <= budget
-        f = from_rpn([v.tokens[i] for i in ids])
+        f = from_rpn([v.tokens[i] for i in ids], atoms=v.atoms)
         assert v.decode(ids + [EOS]) is f and f.size == len(ids)
 
 
@@ -157,3 +157,10 @@ def test_batch_mask_matches_table():
     assert np.array_equal(v.valid_next_batch(d, r), table[d, r])
     assert not v.valid_next(0, 0).any()  # no budget, nothing to emit
     assert list(np.flatnonzero(v.valid_next(1, 0))) == [EOS]
+
+
+def test_valid_next_accepts_a_prefix():
+    v = Vocabulary()
+    prefix = [BOS, v.index["apple"], v.index["tree"]]
+    assert np.array_equal(v.valid_next(prefix, 3), v.valid_next(2, 3))
+    assert v.valid_next(prefix, 1)[v.index["&"]] and not v.valid_next(prefix, 1)[v.index["G"]]

@@ -1,0 +1,126 @@
+"""Score parsers and baselines on a split: ``python -m ltl_torchrl.eval parser ...``.
+
+    python -m ltl_torchrl.eval parser --checkpoint checkpoints/parser-supervised.pt \\
+        --split data/machine/test.jsonl [--planner checkpoints/planner.pt] [--json]
+    python -m ltl_torchrl.eval parser --random --split data/machine/test.jsonl [--planner P]
+    python -m ltl_torchrl.eval parser --checkpoint checkpoints/parser-seq2seq.pt --split ...
+
+A parser checkpoint is decoded with masked beam search (``--decode``, ``--beam``) and scored
+by Exec / Seq / Exact (+ Plan with ``--planner``); ``--random`` scores uniformly drawn valid
+formulas (the Random baseline); a seq2seq checkpoint (the end-to-end baseline) is run
+greedily on every demo map and scored by Plan. Errors print one line and exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+
+import torch
+
+from ltl_torchrl.data import DatasetError, load_commands
+from ltl_torchrl.envs.formula_mask import FormulaMask, random_formulas
+from ltl_torchrl.eval.metrics import format_table, plan_only, score_predictions
+from ltl_torchrl.ltl import Formula, Vocabulary
+from ltl_torchrl.models import Parser, load_planner
+from ltl_torchrl.models.seq2seq import Seq2SeqAgent
+from ltl_torchrl.trainer.checkpoint import CheckpointError, load_checkpoint
+
+
+def random_predictions(n: int, max_len: int = 20, seed: int = 0,
+                       vocab: Vocabulary | None = None) -> list[Formula]:
+    """``n`` formulas drawn with a valid token uniformly at every step (Random baseline)."""
+    vocab = vocab or Vocabulary()
+    ids = random_formulas(FormulaMask(vocab, max_len), n, torch.Generator().manual_seed(seed))
+    return [vocab.decode(row) for row in ids.tolist()]
+
+
+def evaluate(commands: Sequence, *, parser: Parser | None = None,
+             agent: Seq2SeqAgent | None = None, planner=None, decode: str = "beam",
+             beam: int = 10, max_len: int | None = None, seed: int = 0) -> dict:
+    """The report of one model (``parser``), the seq2seq ``agent``, or Random (neither)."""
+    start = time.perf_counter()
+    if agent is not None:
+        rows = [(c, d) for c in commands for d in c.demos]
+        out = agent.rollout([c.sentence for c, _ in rows], [d.map for _, d in rows])
+        traces, k = [], 0
+        for c in commands:
+            traces.append(out["traces"][k: k + len(c.demos)])
+            k += len(c.demos)
+        report = plan_only(commands, traces)
+        report["model"] = "seq2seq"
+    else:
+        if parser is not None:
+            preds = parser.parse([c.sentence for c in commands], mode=decode, width=beam,
+                                 max_len=max_len)
+            name = f"parser ({decode}{f' {beam}' if decode == 'beam' else ''})"
+        else:
+            preds = random_predictions(len(commands), max_len or 20, seed)
+            name = "random"
+        report = score_predictions(commands, preds, planner=planner)
+        report["model"] = name
+        report["predictions"] = [str(p) for p in preds]
+    report["seconds"] = time.perf_counter() - start
+    return report
+
+
+def _load_model(path: str):
+    payload = load_checkpoint(path)
+    kind = payload.get("kind")
+    if kind == "parser":
+        return Parser.from_payload(payload).eval(), None
+    if kind == "seq2seq":
+        return None, Seq2SeqAgent.from_payload(payload)
+    raise CheckpointError(f"{path} is a {kind!r} checkpoint; expected a parser or seq2seq one")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    p.add_argument("--checkpoint", help="parser or seq2seq checkpoint (omit with --random)")
+    p.add_argument("--random", action="store_true", help="score the Random baseline")
+    p.add_argument("--split", required=True, help="a JSON Lines split with formulas")
+    p.add_argument("--planner", help="planner checkpoint, for Plan (parser and Random)")
+    p.add_argument("--decode", default="beam", choices=("beam", "greedy"))
+    p.add_argument("--beam", type=int, default=10)
+    p.add_argument("--max-len", type=int, default=None, help="formula length budget")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--classes", action="store_true", help="table rows per class too")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    return p
+
+
+def run(args: argparse.Namespace) -> dict:
+    torch.set_num_threads(1)
+    if bool(args.checkpoint) == bool(args.random):
+        raise ValueError("give --checkpoint PATH or --random (one of them)")
+    commands = load_commands(args.split, require_formula=True)
+    parser, agent = _load_model(args.checkpoint) if args.checkpoint else (None, None)
+    planner = load_planner(args.planner) if args.planner and agent is None else None
+    report = evaluate(commands, parser=parser, agent=agent, planner=planner,
+                      decode=args.decode, beam=args.beam, max_len=args.max_len, seed=args.seed)
+    report.update(split=args.split, checkpoint=args.checkpoint, planner=args.planner)
+    if args.json:
+        print(json.dumps(report, indent=2, sort_keys=True))
+    else:
+        print(format_table({report["model"]: report}, classes=args.classes))
+        print(f"{len(commands)} commands from {args.split} in {report['seconds']:.1f} s"
+              + (f"; Plan with {args.planner}" if planner is not None else ""))
+    return report
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = add_arguments(argparse.ArgumentParser(prog="python -m ltl_torchrl.eval parser",
+                                                 description=__doc__.splitlines()[0]))
+    args = args.parse_args(argv)
+    try:
+        run(args)
+    except (DatasetError, CheckpointError, ValueError, OSError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
