@@ -37,9 +37,8 @@ class CraftTaskEnv(CraftEnv):
     satisfied or already dead at step 0 is redrawn (a new map each attempt, a new formula every
     ``formula_patience`` attempts when formulas are drawn, at most ``max_redraws`` attempts).
     Rows reset from given maps (``reset(maps=...)``, ``set_state=True``) are never redrawn.
-    Formulas that no start can leave undecided are never drawn: at step 0 no item is held and
-    no ``closer_*`` holds, so e.g. every ``G P`` is satisfied or violated by the one-step trace
-    (they stay usable through ``reset(formulas=...)``).
+    Formulas that no start can leave undecided are never drawn (e.g. ``G apple``: no item is
+    held at step 0); they stay usable through ``reset(formulas=...)``.
 
     Args:
         sampler (callable, optional): ``sampler(rng: random.Random) -> Formula``.
@@ -169,8 +168,8 @@ class CraftTaskEnv(CraftEnv):
     def _can_start_undecided(self, fid: int) -> bool:
         """Whether some start leaves formula ``fid`` undecided after step 0.
 
-        At step 0 no item is held and every ``closer_*`` is false; only the landmark atoms
-        vary. A formula decided on all 8 such letters (e.g. ``G apple``, or any ``G P``: the
+        At step 0 no item is held and every ``closer_*`` is ``world.CLOSER_AT_START``; only
+        the landmark atoms vary. A formula decided on all 8 such letters (e.g. ``G apple``, or any ``G P``: the
         one-step trace already satisfies or violates it) can never be an episode's task.
         """
         landmarks = torch.tensor(
@@ -180,6 +179,7 @@ class CraftTaskEnv(CraftEnv):
         )
         props = torch.zeros(8, W.N_PROPOSITIONS, dtype=torch.bool, device=self._world_device)
         props[:, W.N_ITEMS : W.N_OBJECTS] = landmarks
+        props[:, W.N_OBJECTS :] = W.CLOSER_AT_START
         ids = torch.full((8,), fid, dtype=torch.int64, device=self._world_device)
         t = self._table
         state = t.step(t.initial[ids], t.letters(ids, props))

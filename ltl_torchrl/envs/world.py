@@ -45,6 +45,9 @@ VIEW = 5  # side of the egocentric window
 HORIZON = 20  # steps per episode
 PLACE_PROB = 0.3  # probability of placing an object the command does not name
 MAX_OCCUPIED_NEIGHBOURS = 2  # a cell may receive an object only if <= 2 4-neighbours occupied
+# closer_x at step 0: true for every kind on the map or held (SPEC §2 says false), so that
+# `closer_p U p` can hold at the start and safety formulas are feasible (docs/design.md).
+CLOSER_AT_START = True
 
 N_OBJECTS = len(BASE_ATOMS)  # 6 kinds; object id = 1 + BASE_ATOMS.index(name)
 N_ITEMS = len(ITEMS)  # item ids are 1..3 (ITEMS lead BASE_ATOMS), landmark ids 4..6
@@ -166,8 +169,8 @@ def closer_rule(
 
     True when the distance to ``x`` went down; or it is unchanged, the inventory changed and
     ``closer_x`` held at ``t - 1``; or it is unchanged and the robot now faces ``x``
-    (``facing_kind[:, k]``: the faced cell holds kind ``k``). At step 0 it is false
-    (:func:`start`).
+    (``facing_kind[:, k]``: the faced cell holds kind ``k``). At step 0 it is
+    :data:`CLOSER_AT_START` for the kinds present (:func:`start`).
     """
     unchanged = distance == prev_distance
     return (distance < prev_distance) | (
@@ -248,15 +251,17 @@ def _observe(world: World, cells: Tensor, here: Tensor, positions: Tensor) -> Ob
 def start(
     grid: Tensor, agent: Tensor, facing: Tensor, inventory: Tensor | None = None
 ) -> tuple[World, Observation]:
-    """The step-0 worlds for given layouts (``closer_*`` false, distances measured).
+    """The step-0 worlds for given layouts (``closer_*`` = CLOSER_AT_START, distances measured).
 
-    Raises ``ValueError`` if a grid holds two objects of one kind or the robot stands on an
-    object.
+    Raises ``ValueError`` if a grid holds an unknown id or two objects of one kind, or if the
+    robot stands on an object.
     """
     n = grid.shape[0]
     device = grid.device
     if inventory is None:
         inventory = torch.zeros(n, N_ITEMS, dtype=torch.int64, device=device)
+    if ((grid < EMPTY) | (grid > N_OBJECTS)).any():
+        raise ValueError(f"grid cells hold object ids 0..{N_OBJECTS}")
     cells = with_off_map(grid)
     positions = object_positions(cells)
     objects = (cells[:, :CELLS] != EMPTY).sum(1)
@@ -265,13 +270,14 @@ def start(
     here = flat_cell(agent)
     if (cells.gather(1, here[:, None]) != EMPTY).any():
         raise ValueError("the robot must start on an empty cell")
+    distance = object_distances(here, positions, inventory)
     world = World(
         grid=grid.reshape(n, SIZE, SIZE),
         agent=agent,
         facing=facing,
         inventory=inventory,
-        distance=object_distances(here, positions, inventory),
-        closer=torch.zeros(n, N_OBJECTS, dtype=torch.bool, device=device),
+        distance=distance,
+        closer=(distance < ABSENT_DISTANCE) & CLOSER_AT_START,
         steps=torch.zeros(n, dtype=torch.int64, device=device),
     )
     return world, _observe(world, cells, here, positions)

@@ -11,6 +11,9 @@ episode wherever ``is_init`` is set), one A2C step is:
        V_t     = V_θ(o_t,     h_t)          # state_value             [N, T, 1]
        V_{t+1} = V_θ(o_{t+1}, h_{t+1})      # ("next", "state_value") [N, T, 1]
 
+   Inside a row, ``(o_{t+1}, h_{t+1})`` *is* the input of step ``t + 1`` unless the episode
+   ended at ``t``, so ``V_{t+1}`` is read from ``state_value[:, t + 1]``; only the last column
+   and the episode ends are run again (on the stored ``"next"`` entries).
    (TorchRL's GAE would otherwise re-run a recurrent critic over the batch without resetting at
    episode boundaries, or crash: see ``/work/shared/notes/torchrl-0.14.md``.)
 
@@ -121,8 +124,16 @@ class PlannerA2C:
         """Steps 1–2 on a ``[N, T]`` batch, in place: ``state_value``, ``("next",
         "state_value")``, ``advantage`` and ``value_target`` (all ``[N, T, 1]``)."""
         with set_recurrent_mode(False):  # one step per frame, from the stored states
-            self.critic(data)
-            self.critic(data["next"])
+            value = self.critic(data.select(*self.critic.in_keys, strict=False))["state_value"]
+            next_value = torch.zeros_like(value)  # [N, T, 1]
+            next_value[:, :-1] = value[:, 1:]  # the next frame of the row ...
+            rerun = data["next", "done"].clone()  # ... except where the episode ended
+            rerun[:, -1] = True  # ... and after the last column
+            rows = rerun.squeeze(-1)
+            nxt = data["next"][rows].select(*self.critic.in_keys, strict=False)
+            next_value[rows] = self.critic(nxt)["state_value"]
+        data.set("state_value", value)
+        data.set(("next", "state_value"), next_value)
         self.gae(data)
         return data
 

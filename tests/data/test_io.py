@@ -27,7 +27,7 @@ GOOD = {
         {
             "map": MAP,
             "actions": ["up", "use"],
-            "trace": [[], ["closer_apple"], ["apple", "closer_apple"]],
+            "trace": [["closer_apple", "closer_tree"], ["closer_apple"], ["apple", "closer_apple"]],
         }
     ],
 }
@@ -72,7 +72,7 @@ def test_round_trip(tmp_path):
             Demo(
                 map=Map(agent=(3, 3), facing="down", objects={"apple": (1, 3), "tree": (5, 5)}),
                 actions=("up", "use"),
-                trace=((), ("closer_apple",), ("apple", "closer_apple")),
+                trace=(("closer_apple", "closer_tree"), ("closer_apple",), ("apple", "closer_apple")),
             ),
         ),
     )
@@ -171,7 +171,7 @@ def test_file_without_formulas_loads_and_replays_missing_traces(tmp_path):
     a, b = load_commands(path)
     assert a.formula is None and a.cls is None and a.parsed is None
     assert (a.id, b.id) == ("weak.jsonl:1", "weak.jsonl:2")
-    assert a.demos[0].trace == ((), ("closer_apple",), ("apple", "closer_apple"))
+    assert a.demos[0].trace == (("closer_apple", "closer_tree"), ("closer_apple",), ("apple", "closer_apple"))
     with pytest.raises(DatasetError, match="weak.jsonl:1: formula: missing"):
         load_commands(path, require_formula=True)
     with pytest.raises(DatasetError, match=r"demos\[0\].trace: missing"):
@@ -181,7 +181,9 @@ def test_file_without_formulas_loads_and_replays_missing_traces(tmp_path):
 
 def test_check_detects_tampered_traces_and_wrong_formulas(tmp_path):
     assert check_file(write_lines(tmp_path, GOOD))["demos"] == 1
-    tampered = with_changes(**{"demo.trace": [[], [], ["apple", "closer_apple"]]})
+    tampered = with_changes(
+        **{"demo.trace": [["closer_apple", "closer_tree"], [], ["apple", "closer_apple"]]}
+    )
     with pytest.raises(
         DatasetError, match=r":1: demos\[0\].trace\[1\]: stored \[\] but the replay"
     ):

@@ -155,11 +155,14 @@ def test_long_solution_within_the_horizon():
 def test_start_and_impossible_cases():
     near_tree = Map(agent=(3, 3), facing="down", objects={"tree": (2, 2)})
     sol = solve(ground(parse("F tree")), near_tree)
-    assert sol == Solution([], [["tree"]], at_start=True)
+    assert sol == Solution([], [["tree", "closer_tree"]], at_start=True)
     no_apple = Map(agent=(3, 3), facing="down", objects={"tree": (2, 2)})
     assert solve(ground(parse("F apple")), no_apple) is None
-    # grounded safety is false at step 0 unless it already holds there (closer_* is false)
-    assert solve(ground(parse("G apple")), Map(agent=(3, 3), objects={"apple": (3, 4)})) is None
+    # grounded safety on a map without its object is dead at step 0 (closer_pear is false)
+    assert solve(ground(parse("G pear")), Map(agent=(3, 3), objects={"apple": (3, 4)})) is None
+    # ... and feasible when the object is there: face it (blocked move), then pick it up
+    sol = solve(ground(parse("G apple")), Map(agent=(3, 3), facing="up", objects={"apple": (3, 4)}))
+    assert sol.actions == ["right", "use"]
 
 
 def test_ties_are_broken_at_random_but_reproducibly():

@@ -20,7 +20,8 @@ class ReferenceWorld:
         self.inventory = {item: 0 for item in ITEMS}
         self.t = 0
         self.distance = self._distances()
-        self.closer = {x: False for x in BASE_ATOMS}  # false at step 0
+        # true at step 0 for the kinds present (docs/design.md)
+        self.closer = {x: self.distance[x] < 2 * SIZE for x in BASE_ATOMS}
 
     @staticmethod
     def inside(cell) -> bool:

@@ -86,7 +86,9 @@ def test_partial_reset_leaves_other_rows_untouched():
     before["_reset"] = mask
     again = env.reset(before.clone(), set_state=True)
     assert torch.equal(again["world", "grid"], before["world", "grid"])
-    assert (again["world", "steps"][~keep] == 0).all() and not again["world", "closer"][~keep].any()
+    present = again["world", "distance"][~keep] < W.ABSENT_DISTANCE
+    assert (again["world", "steps"][~keep] == 0).all()
+    assert torch.equal(again["world", "closer"][~keep], present)  # step 0: present kinds
 
 
 def test_partial_reset_returns_the_full_batch_from_private_reset():

@@ -57,11 +57,11 @@ def test_sampled_starts_are_undecided_and_contain_the_named_objects():
 
 
 def test_formulas_that_cannot_start_undecided():
-    with pytest.raises(ValueError, match="undecided"):
-        CraftTaskEnv(formulas=[parse("G apple")])
-    # a sampler's hopeless formulas (any `G P` is decided by the one-step trace) are skipped
-    env = CraftTaskEnv(lambda rng: parse(rng.choice(["G apple", "G flag", "F pear"])),
-                       batch_size=[50], seed=0)
+    with pytest.raises(ValueError, match="undecided"):  # ungrounded: no item held at step 0
+        CraftTaskEnv(formulas=[parse("G apple")], ground=False)
+    # a sampler's hopeless formulas are skipped
+    env = CraftTaskEnv(lambda rng: parse(rng.choice(["G apple", "G closer_pear", "F pear"])),
+                       batch_size=[50], seed=0, ground=False)
     td = env.reset()
     assert {str(env.formulas[i]) for i in td["formula_id"].tolist()} == {"F pear"}
 

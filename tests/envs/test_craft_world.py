@@ -118,10 +118,11 @@ def test_item_on_the_grid_is_not_held():
 # ---- closer -----------------------------------------------------------------------------------
 
 
-def test_closer_false_at_step_0_even_facing_and_adjacent():
-    m = Map(agent=(3, 3), facing="right", objects={"apple": (3, 4), "flag": (2, 3)})
-    (_, o0), = run(m, [])
-    assert not any(p.startswith("closer_") for p in props(o0))
+def test_closer_true_at_step_0_for_present_kinds_then_by_the_rules():
+    m = Map(agent=(3, 3), facing="down", objects={"apple": (0, 3), "flag": (6, 6)})
+    (_, o0), (_, o1) = run(m, ["left"])
+    assert {p for p in props(o0) if p.startswith("closer_")} == {"closer_apple", "closer_flag"}
+    assert "closer_apple" not in props(o1) and "closer_flag" not in props(o1)  # moved away
 
 
 def test_closer_when_the_distance_goes_down_and_not_when_it_goes_up():
@@ -153,9 +154,11 @@ def test_closer_kept_through_an_inventory_change():
 
 
 def test_inventory_change_alone_does_not_make_closer():
-    m = Map(agent=(3, 3), facing="right", objects={"apple": (3, 4), "orange": (0, 0)})
-    _, (_, o1) = run(m, ["use"])
-    assert "closer_orange" not in props(o1)  # closer_orange was false at t-1
+    m = Map(agent=(3, 3), facing="right",
+            objects={"apple": (3, 4), "flag": (2, 3), "orange": (6, 0)})
+    *_, (_, o2), (_, o3) = run(m, ["up", "right", "use"])  # blocked, blocked, pick the apple
+    assert "closer_orange" not in props(o2) and "apple" in props(o3)
+    assert "closer_orange" not in props(o3)  # closer_orange was false at t-1
 
 
 def test_absent_kind_is_never_closer_and_at_absent_distance():
@@ -221,6 +224,9 @@ def test_start_rejects_invalid_layouts():
     grid = torch.zeros(1, 7, 7, dtype=torch.int64)
     grid[0, 0, 0] = grid[0, 1, 1] = 1
     with pytest.raises(ValueError, match="at most one"):
+        W.start(grid, torch.tensor([[3, 3]]), torch.tensor([0]))
+    grid[0, 1, 1] = 7
+    with pytest.raises(ValueError, match="ids"):
         W.start(grid, torch.tensor([[3, 3]]), torch.tensor([0]))
     grid[0, 1, 1] = 0
     with pytest.raises(ValueError, match="empty cell"):

@@ -1,0 +1,423 @@
+"""Pretrain the compositional planner with A2C on random formulas and maps (SPEC §4).
+
+    python -m ltl_torchrl.trainer --config-name planner [key=value ...]
+
+The loop, in TorchRL's sota-implementations style (factories in :mod:`.planner_utils`, the
+advantage and loss in :mod:`ltl_torchrl.losses.a2c`)::
+
+    for data in collector:                      # [N, T] frames of CraftTaskEnv episodes
+        a2c.advantage(data)                     # no grad: values from stored states, GAE
+        losses = update(data)                   # A2CLoss, full batch or row minibatches
+        log(losses, episode statistics, fps)    # CSV + wandb (offline)
+        every eval.interval: greedy success on the held-out sets
+        every run.checkpoint_interval: atomic runs/<name>/checkpoint.pt
+
+Restarting the same command continues from ``runs/<name>/checkpoint.pt`` (model, optimizer,
+iteration, frames, RNG states, training time); ``run.resume=false`` starts over. At the end the
+planner is evaluated on the held-out sets (greedy planner, uniform random policy; the oracle
+is 100% by construction) and, with ``run.export=PATH``, written as a ``load_planner`` file with
+a ``.json`` summary beside it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import random
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+from tensordict import TensorDict, TensorDictBase
+
+from ltl_torchrl.collectors.factory import CollectorConfig, make_collector
+from ltl_torchrl.losses.a2c import LOSS_KEYS, A2CConfig, PlannerA2C
+from ltl_torchrl.models.planner import CompositionalPlanner, PlannerConfig
+from ltl_torchrl.trainer.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from ltl_torchrl.trainer.common import ConfigError, run_dir, save_config, setup
+from ltl_torchrl.trainer.loggers import LoggerConfig, make_loggers
+from ltl_torchrl.trainer.planner_utils import (
+    EnvConfig,
+    EvalItem,
+    env_factory,
+    make_actor_critic,
+    make_heldout_sets,
+    run_episodes,
+    success_table,
+    uniform_policy,
+    write_items,
+)
+
+CHECKPOINT_KIND = "planner"
+
+
+# ------------------------------------------------------------------------------ config
+@dataclass
+class ModelConfig:
+    """The ``model`` group: the planner's sizes (SPEC §4 defaults: 64 / 64 / 32)."""
+
+    obs_hidden: int = 64
+    rnn_hidden: int = 64
+    out_state: int = 32
+    detach_state: bool = False
+
+    def planner(self) -> PlannerConfig:
+        return PlannerConfig(obs_hidden=self.obs_hidden, rnn_hidden=self.rnn_hidden,
+                             out_state=self.out_state, detach_state=self.detach_state)
+
+
+@dataclass
+class OptimConfig:
+    """The ``optim`` group (released: RMSprop, lr 1e-3, gradient norm clipped at 0.5)."""
+
+    name: str = "rmsprop"  # "rmsprop" or "adam"
+    lr: float = 1e-3
+    alpha: float = 0.99  # RMSprop smoothing constant
+    eps: float = 1e-5
+    max_grad_norm: float = 0.5
+    anneal_lr: bool = False  # linear decay to 0 over train.total_frames
+
+
+@dataclass
+class TrainConfig:
+    """The ``train`` group: budget and schedules."""
+
+    total_frames: int = 2_000_000
+    minibatches: int = 1  # updates per batch, on disjoint sets of rows
+    entropy_coeff_final: float | None = None  # linear anneal of loss.entropy_coeff to this
+
+
+@dataclass
+class EvalConfig:
+    """The ``eval`` group: held-out sets (``planner_utils``) and how often to evaluate."""
+
+    interval: int = 25  # iterations between greedy evaluations (0: only at the end)
+    per_class: int = 100  # items per class set
+    general: int = 200  # items of general formulas
+    seed: int = 2020  # seed of the held-out sets (formulas and maps)
+
+
+@dataclass
+class RunConfig:
+    """The ``run`` group: where the run lives and what it leaves."""
+
+    root: str = "runs"
+    name: str = "planner"
+    checkpoint_interval: int = 10  # iterations between checkpoints
+    resume: bool = True  # continue from runs/<name>/checkpoint.pt when it exists
+    export: str = ""  # path of the released planner file (and its .json); "" = none
+
+
+@dataclass
+class Config:
+    """The schema of ``configs/planner.yaml``."""
+
+    seed: int = 0
+    threads: int = 1
+    env: EnvConfig = field(default_factory=EnvConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    collector: CollectorConfig = field(default_factory=CollectorConfig)
+    loss: A2CConfig = field(default_factory=A2CConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    logger: LoggerConfig = field(default_factory=LoggerConfig)
+    run: RunConfig = field(default_factory=RunConfig)
+
+
+def check_config(cfg: Config) -> None:
+    workers = 1 if cfg.collector.kind == "single" else cfg.collector.num_workers
+    rows = cfg.env.n_envs * workers
+    if cfg.collector.frames_per_batch % rows:
+        raise ConfigError(
+            f"collector.frames_per_batch={cfg.collector.frames_per_batch} must be a multiple of "
+            f"env.n_envs x workers = {rows} (every row collects the same number of steps)"
+        )
+    if cfg.collector.kind == "multiasync":
+        raise ConfigError("collector.kind=multiasync gives stale batches; A2C is on-policy: "
+                          "use single or multisync")
+    if cfg.optim.name not in ("rmsprop", "adam"):
+        raise ConfigError(f"optim.name must be 'rmsprop' or 'adam', got {cfg.optim.name!r}")
+    if not 1 <= cfg.train.minibatches <= rows:
+        raise ConfigError(f"train.minibatches must be in [1, {rows}]")
+
+
+def make_optimizer(cfg: OptimConfig, params) -> torch.optim.Optimizer:
+    if cfg.name == "adam":
+        return torch.optim.Adam(params, lr=cfg.lr, eps=cfg.eps)
+    return torch.optim.RMSprop(params, lr=cfg.lr, alpha=cfg.alpha, eps=cfg.eps)
+
+
+# ------------------------------------------------------------------------------ state
+@dataclass
+class Progress:
+    """What a checkpoint restores besides weights and optimizer."""
+
+    iteration: int = 0
+    frames: int = 0
+    elapsed: float = 0.0  # seconds of training, summed over restarts
+    last_eval: dict[str, float] = field(default_factory=dict)
+
+
+def rng_state() -> dict[str, Any]:
+    np_state = np.random.get_state()
+    return {
+        "python": random.getstate(),
+        "numpy": [np_state[0], np_state[1].tolist(), *np_state[2:]],
+        "torch": torch.get_rng_state(),
+    }
+
+
+def set_rng_state(state: dict[str, Any]) -> None:
+    random.setstate(_tuples(state["python"]))
+    name, keys, *rest = state["numpy"]
+    np.random.set_state((name, np.asarray(keys, dtype=np.uint32), *rest))
+    torch.set_rng_state(state["torch"])
+
+
+def _tuples(x):
+    return tuple(_tuples(v) for v in x) if isinstance(x, list | tuple) else x
+
+
+def save_state(path: Path, net: CompositionalPlanner, optim, progress: Progress,
+               cfg: Config) -> None:
+    save_checkpoint(path, {
+        "kind": CHECKPOINT_KIND,
+        "planner_config": net.config.to_dict(),
+        "state_dict": net.state_dict(),
+        "optimizer": optim.state_dict(),
+        "progress": dataclasses.asdict(progress),
+        "rng": rng_state(),
+        "config": OmegaConf.to_container(OmegaConf.structured(cfg)),
+    })
+
+
+def load_state(path: Path, net: CompositionalPlanner, optim) -> Progress:
+    """Restore a training checkpoint into ``net`` and ``optim``.
+
+    Raises:
+        CheckpointError: not a planner checkpoint, or one of another architecture.
+    """
+    ckpt = load_checkpoint(path, kind=CHECKPOINT_KIND)
+    try:
+        net.load_state_dict(ckpt["state_dict"])
+    except (ValueError, RuntimeError) as err:
+        raise CheckpointError(
+            f"cannot resume from {path}: {err}. Delete it, pass run.resume=false, or choose "
+            "another run.name"
+        ) from None
+    optim.load_state_dict(ckpt["optimizer"])
+    set_rng_state(ckpt["rng"])
+    return Progress(**ckpt["progress"])
+
+
+# ------------------------------------------------------------------------------ statistics
+def episode_stats(data: TensorDictBase) -> dict[str, float]:
+    """Statistics of the episodes that ended in ``data`` (and the mean reward per frame)."""
+    nxt = data["next"]
+    done = nxt["done"].squeeze(-1)
+    out = {"train/reward": nxt["reward"].mean().item(), "train/episodes": float(done.sum())}
+    if done.any():
+        final = nxt["reward"].squeeze(-1)[done]
+        out["train/success_rate"] = (final > 0).float().mean().item()
+        out["train/episode_length"] = nxt["world", "steps"][done].float().mean().item()
+    return out
+
+
+def evaluate(net: CompositionalPlanner, items: list[EvalItem], seed: int,
+             random_baseline: bool = False) -> dict[str, float]:
+    """Greedy success of ``net`` per held-out set (``eval/<set>``), and of the uniform random
+    policy (``random/<set>``) if asked."""
+    if not items:
+        return {}
+    success, lengths = run_episodes(net, items, greedy=True)
+    metrics = {f"eval/{k}": v for k, v in success_table(items, success).items()}
+    metrics["eval/episode_length"] = float(np.mean(lengths))
+    if random_baseline:
+        ok, _ = run_episodes(uniform_policy(net.config), items, greedy=False, seed=seed)
+        metrics |= {f"random/{k}": v for k, v in success_table(items, ok).items()}
+    return metrics
+
+
+def heldout_items(cfg: Config, directory: Path) -> list[EvalItem]:
+    """The held-out sets, cached in ``directory/heldout.jsonl`` (rebuilt when the eval or env
+    settings that define them change)."""
+    key = {"eval": dataclasses.asdict(cfg.eval) | {"interval": None},
+           "heldout_fraction": cfg.env.heldout_fraction, "max_nodes": cfg.env.max_nodes,
+           "class_max_size": cfg.env.class_max_size,
+           "general_max_size": cfg.env.general_max_size, "horizon": cfg.env.horizon}
+    path, meta = directory / "heldout.jsonl", directory / "heldout.meta.json"
+    if path.is_file() and meta.is_file() and json.loads(meta.read_text()) == key:
+        from ltl_torchrl.envs.maps import Map
+
+        items = []
+        for line in path.read_text().splitlines():
+            d = json.loads(line)
+            demo = d["demos"][0]
+            items.append(EvalItem(d["formula"], d["class"], Map.from_json(demo["map"]),
+                                  tuple(demo.get("actions", ()))))
+        return items
+    if cfg.eval.per_class <= 0 and cfg.eval.general <= 0:
+        return []
+    items = make_heldout_sets(cfg.env, cfg.eval.per_class, cfg.eval.general, cfg.eval.seed)
+    write_items(path, items)
+    meta.write_text(json.dumps(key))
+    return items
+
+
+# ------------------------------------------------------------------------------ the loop
+def run(cfg: Config) -> dict[str, Any]:
+    """Train (or continue training) and return the final metrics."""
+    check_config(cfg)
+    setup(cfg.seed, cfg.threads)
+    directory = run_dir(cfg.run.root, cfg.run.name)
+    save_config(cfg, directory)
+    ckpt_path = directory / "checkpoint.pt"
+
+    planner_cfg = cfg.model.planner()
+    actor_critic = make_actor_critic(planner_cfg, cfg.env.max_nodes)
+    net: CompositionalPlanner = actor_critic.trunk.net
+    params = list(actor_critic.parameters())
+    optim = make_optimizer(cfg.optim, params)
+    a2c = PlannerA2C(actor_critic, cfg.loss)
+
+    progress = Progress()
+    if cfg.run.resume and ckpt_path.is_file():
+        progress = load_state(ckpt_path, net, optim)
+        print(f"[planner] resumed from {ckpt_path} at iteration {progress.iteration}, "
+              f"{progress.frames} frames", flush=True)
+    items = heldout_items(cfg, directory)
+    logger = make_loggers(cfg.logger, directory, cfg.run.name)
+
+    def schedules() -> dict[str, float]:
+        """Learning rate and entropy coefficient at the current frame count."""
+        frac = min(progress.frames / max(cfg.train.total_frames, 1), 1.0)
+        lr = cfg.optim.lr * (1.0 - frac) if cfg.optim.anneal_lr else cfg.optim.lr
+        for group in optim.param_groups:
+            group["lr"] = lr
+        coeff = cfg.loss.entropy_coeff
+        if cfg.train.entropy_coeff_final is not None:
+            coeff += frac * (cfg.train.entropy_coeff_final - coeff)
+        a2c.loss_module.entropy_coeff.fill_(coeff)
+        return {"train/lr": lr, "train/entropy_coeff": coeff}
+
+    def update(batch: TensorDictBase) -> TensorDict:
+        """One gradient step on ``batch``; the detached losses."""
+        losses = a2c(batch)
+        total = sum(losses[k] for k in LOSS_KEYS)
+        optim.zero_grad(set_to_none=True)
+        total.backward()
+        grad_norm = torch.nn.utils.clip_grad_norm_(params, cfg.optim.max_grad_norm)
+        optim.step()
+        return losses.select(*LOSS_KEYS, "entropy").detach().set("grad_norm", grad_norm)
+
+    def checkpoint() -> None:
+        save_state(ckpt_path, net, optim, progress, cfg)
+
+    collector = None
+    if progress.frames < cfg.train.total_frames:
+        collector = make_collector(cfg.collector, env_factory(cfg.env, planner_cfg),
+                                   actor_critic.get_policy_operator())
+        collector.set_seed(cfg.seed + 7919 * progress.iteration)  # fresh maps after a resume
+    try:
+        t_start = time.perf_counter()
+        base_elapsed = progress.elapsed
+        t_collect = time.perf_counter()
+        for data in (collector if collector is not None else ()):
+            collect_time = time.perf_counter() - t_collect
+            data = data.reshape(-1, data.shape[-1])  # multi-worker [W, N, T] -> [W * N, T]
+            progress.iteration += 1
+            progress.frames += data.numel()
+            metrics = schedules()
+
+            t0 = time.perf_counter()
+            a2c.advantage(data)
+            if cfg.train.minibatches == 1:
+                losses = [update(data)]
+            else:
+                rows = torch.randperm(data.shape[0]).chunk(cfg.train.minibatches)
+                losses = [update(data[r]) for r in rows]
+            update_time = time.perf_counter() - t0
+            if collector is not None and cfg.collector.kind != "single":
+                collector.update_policy_weights_()
+
+            progress.elapsed = base_elapsed + time.perf_counter() - t_start
+            metrics |= {f"train/{k}": v.item() for k, v in torch.stack(losses).mean().items()}
+            metrics |= episode_stats(data)
+            metrics |= {
+                "time/fps": data.numel() / (collect_time + update_time),
+                "time/collect_fps": data.numel() / collect_time,
+                "time/update_fps": data.numel() / update_time,
+                "time/elapsed_min": progress.elapsed / 60,
+                "train/iteration": progress.iteration,
+            }
+            if cfg.eval.interval and progress.iteration % cfg.eval.interval == 0:
+                progress.last_eval = evaluate(net, items, cfg.eval.seed)
+                metrics |= progress.last_eval
+            logger.log_metrics(metrics, step=progress.frames)
+            print(_line(progress, metrics), flush=True)
+
+            done = progress.frames >= cfg.train.total_frames
+            if done or progress.iteration % cfg.run.checkpoint_interval == 0:
+                checkpoint()
+            if done:
+                break
+            t_collect = time.perf_counter()
+    finally:
+        if collector is not None:
+            collector.shutdown()
+
+    final = evaluate(net, items, cfg.eval.seed, random_baseline=True)
+    logger.log_metrics(final, step=progress.frames)
+    logger.close()
+    progress.last_eval = final
+    checkpoint()
+    summary = {
+        "iteration": progress.iteration,
+        "frames": progress.frames,
+        "training_time_s": round(progress.elapsed, 1),
+        "fps": round(progress.frames / max(progress.elapsed, 1e-9), 1),
+        "metrics": final,
+        "oracle": "100% on every held-out set (items are kept only where the oracle succeeds)",
+        "heldout_sets": {name: sum(it.cls == name for it in items)
+                         for name in dict.fromkeys(it.cls for it in items)},
+    }
+    (directory / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if cfg.run.export:
+        export(Path(cfg.run.export).expanduser().absolute(), net, cfg, summary)
+    return summary
+
+
+def export(path: Path, net: CompositionalPlanner, cfg: Config, summary: dict) -> None:
+    """The released planner: a :func:`~ltl_torchrl.models.load_planner` file (written
+    atomically) and ``path.with_suffix('.json')`` with the config, metrics and training time."""
+    config = OmegaConf.to_container(OmegaConf.structured(cfg))
+    save_checkpoint(path, {
+        "kind": "planner_export",
+        "planner_config": net.config.to_dict(),
+        "state_dict": net.state_dict(),
+        "config": config,
+        "summary": summary,
+    })
+    path.with_suffix(".json").write_text(
+        json.dumps({"config": config, **summary}, indent=2) + "\n"
+    )
+
+
+def _line(progress: Progress, m: dict[str, float]) -> str:
+    def g(k, fmt="{:.3f}"):
+        v = m.get(k)
+        return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else fmt.format(v)
+
+    text = (f"[planner] it {progress.iteration} frames {progress.frames} "
+            f"success {g('train/success_rate')} len {g('train/episode_length', '{:.1f}')} "
+            f"entropy {g('train/entropy')} critic {g('train/loss_critic', '{:.4f}')} "
+            f"fps {g('time/fps', '{:.0f}')}")
+    if "eval/all" in m:
+        text += (f" | eval classes {g('eval/classes')} general {g('eval/general')}")
+    return text

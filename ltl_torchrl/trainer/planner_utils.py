@@ -1,0 +1,308 @@
+"""Factories of planner training: formulas, env, model, held-out sets and greedy evaluation.
+
+The ``utils_<domain>.py`` of TorchRL's sota-implementations: everything the training loop
+(:mod:`ltl_torchrl.trainer.planner`) and the evaluation CLI (:mod:`ltl_torchrl.eval.planner`)
+build, so that the loop reads like the algorithm.
+
+Held-out partition. A formula is *held out* when the SHA-256 of its canonical (ungrounded) text
+falls in the first ``heldout_fraction`` of the hash range (:func:`is_heldout`). The training
+sampler (:class:`TrainingFormulas`) rejects held-out formulas, so the evaluation sets
+(:func:`make_heldout_sets`), which keep only held-out formulas, contain no formula that
+training ever sampled. The partition depends on nothing but the text, so it is the same in
+every process and every run.
+
+Evaluation sets. One per class of ``ltl.CLASSES`` (class samplers, at most ``class_max_size``
+symbols) and one of general formulas (``ltl.sample_general``, at most ``general_max_size``
+symbols), distinct formulas each on a fresh map drawn by the SPEC §2 rules. A (formula, map)
+pair is kept only if the BFS oracle (:mod:`ltl_torchrl.data.oracle`) finds a demonstration
+within the horizon and the formula is not already satisfied at step 0: the oracle's success is
+100% by construction, and every failure of the planner is its own.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import random
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from torchrl.envs import Compose, InitTracker, TransformedEnv
+
+from ltl_torchrl.data.oracle import solve_batch
+from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.craft import CraftEnv
+from ltl_torchrl.envs.formula_tensors import FormulaTrees
+from ltl_torchrl.envs.maps import Map, layout_to_maps
+from ltl_torchrl.envs.task import CraftTaskEnv
+from ltl_torchrl.ltl import CLASSES, Formula, ground, parse, sample_formula, sample_general
+from ltl_torchrl.ltl.symbols import BASE_ATOMS
+from ltl_torchrl.models.planner import (
+    CompositionalPlanner,
+    PlannerActorCritic,
+    PlannerConfig,
+    PlannerTrunk,
+    make_planner_actor_critic,
+)
+from ltl_torchrl.models.planner_api import rollout
+
+GENERAL = "general"
+EVAL_SETS = (*CLASSES, GENERAL)
+
+
+@dataclass
+class EnvConfig:
+    """The ``env`` config group: the training distribution and the batched task env."""
+
+    n_envs: int = 128  # parallel worlds per env (per worker)
+    max_nodes: int = 48  # M: node padding of the grounded formula trees
+    class_max_size: int = 16  # symbols of an ungrounded class formula
+    general_max_size: int = 10  # symbols of an ungrounded general formula
+    p_general: float = 0.3  # probability that a training formula is general
+    class_weights: dict[str, float] | None = None  # default: uniform over ltl.CLASSES
+    formulas: list[str] | None = None  # a fixed training set instead (tiny runs, tests)
+    heldout_fraction: float = 0.1
+    max_formulas: int = 8192  # CraftTaskEnv registry bound (then it redraws seen formulas)
+    horizon: int = W.HORIZON
+
+
+# ------------------------------------------------------------------------------ formulas
+def formula_hash(formula: Formula | str) -> float:
+    """A number in ``[0, 1)`` from the SHA-256 of the canonical text of ``formula``."""
+    digest = hashlib.sha256(str(formula).encode("utf-8")).digest()
+    return int.from_bytes(digest[:8], "big") / 2.0**64
+
+
+def is_heldout(formula: Formula | str, fraction: float) -> bool:
+    """Whether ``formula`` is in the held-out partition (never sampled for training)."""
+    return formula_hash(formula) < fraction
+
+
+def grounded_size(formula: Formula) -> int:
+    """Nodes of the grounded tree: each base atom ``p`` becomes ``closer_p U p`` (+2)."""
+    return ground(formula).size
+
+
+class TrainingFormulas:
+    """The training sampler: ``sampler(rng) -> Formula`` for :class:`CraftTaskEnv`.
+
+    With probability ``p_general`` a general formula of at most ``general_max_size`` symbols,
+    else a formula of a class drawn by ``class_weights``, of at most ``class_max_size``
+    symbols. Formulas in the held-out partition, or whose grounded tree exceeds ``max_nodes``,
+    are rejected and redrawn. A picklable object (collector workers are spawned).
+    """
+
+    def __init__(self, cfg: EnvConfig):
+        self.p_general = cfg.p_general
+        self.class_max_size = cfg.class_max_size
+        self.general_max_size = cfg.general_max_size
+        self.heldout_fraction = cfg.heldout_fraction
+        self.max_nodes = cfg.max_nodes
+        weights = cfg.class_weights or {c: 1.0 for c in CLASSES}
+        unknown = set(weights) - set(CLASSES)
+        if unknown:
+            raise ValueError(f"env.class_weights: unknown classes {sorted(unknown)}")
+        self.classes = [c for c in CLASSES if weights.get(c, 0) > 0]
+        self.weights = [weights[c] for c in self.classes]
+
+    def draw(self, rng: random.Random) -> Formula:
+        """One formula of the training distribution, held-out ones included."""
+        if not self.classes or rng.random() < self.p_general:
+            return sample_general(rng, self.general_max_size)
+        cls = rng.choices(self.classes, self.weights)[0]
+        return sample_formula(cls, rng, max_size=self.class_max_size)
+
+    def __call__(self, rng: random.Random) -> Formula:
+        for _ in range(1000):
+            f = self.draw(rng)
+            if not is_heldout(f, self.heldout_fraction) and grounded_size(f) <= self.max_nodes:
+                return f
+        raise RuntimeError("TrainingFormulas: 1000 rejections in a row; check env config")
+
+
+# ------------------------------------------------------------------------------ env, model
+def make_env(cfg: EnvConfig, planner: PlannerConfig, seed: int | None = None) -> TransformedEnv:
+    """The training env: ``CraftTaskEnv`` + ``InitTracker`` + ``FormulaTrees`` + state primer.
+
+    A top-level function: ``functools.partial(make_env, cfg, planner)`` is the picklable env
+    factory that collectors (and their spawned workers) call.
+    """
+    if cfg.formulas:
+        source = {"formulas": [parse(f) for f in cfg.formulas]}
+    else:
+        source = {"sampler": TrainingFormulas(cfg)}
+    base = CraftTaskEnv(
+        **source,
+        batch_size=[cfg.n_envs],
+        horizon=cfg.horizon,
+        max_formulas=cfg.max_formulas,
+        seed=seed,
+    )
+    primer = PlannerTrunk(CompositionalPlanner(planner), cfg.max_nodes).make_tensordict_primer()
+    return TransformedEnv(base, Compose(InitTracker(), FormulaTrees(cfg.max_nodes), primer))
+
+
+def env_factory(cfg: EnvConfig, planner: PlannerConfig) -> functools.partial:
+    """``make_env`` bound to the configs (picklable)."""
+    return functools.partial(make_env, cfg, planner)
+
+
+def make_actor_critic(planner: PlannerConfig, max_nodes: int) -> PlannerActorCritic:
+    """A fresh planner network wrapped as a TorchRL actor-critic."""
+    return make_planner_actor_critic(CompositionalPlanner(planner), max_nodes=max_nodes)
+
+
+# ------------------------------------------------------------------------------ eval sets
+@dataclass(frozen=True)
+class EvalItem:
+    """One evaluation episode: an ungrounded formula, its set name, a start map and the
+    oracle's demonstration (``actions``: empty when unknown)."""
+
+    formula: str
+    cls: str
+    map: Map
+    actions: tuple[str, ...] = ()
+
+    def to_json(self) -> dict:
+        demo = {"map": self.map.to_json()}
+        if self.actions:
+            demo["actions"] = list(self.actions)
+        return {"formula": self.formula, "class": self.cls, "demos": [demo]}
+
+
+def draw_feasible_maps(
+    formulas: Sequence[Formula],
+    generator: torch.Generator,
+    candidates: int = 8,
+    horizon: int = W.HORIZON,
+) -> list[tuple[Map, tuple[str, ...]] | None]:
+    """For each (ungrounded) formula, a fresh map on which the oracle satisfies it.
+
+    ``candidates`` maps per formula are drawn at once (objects the formula names are always
+    placed); the first one with a demonstration of at least one action (not satisfied at step
+    0) is kept, with the demonstration. ``None`` where no candidate is feasible.
+    """
+    out: list[tuple[Map, tuple[str, ...]] | None] = []
+    if not formulas:
+        return out
+    grounded = [ground(f) for f in formulas]
+    required = CraftEnv.required_mask(
+        [[a for a in BASE_ATOMS if a in f.atoms()] for f in formulas]
+    )
+    rows = torch.arange(len(formulas)).repeat_interleave(candidates)
+    layout = W.sample_layout(len(rows), generator, required[rows])
+    sols = solve_batch([grounded[i] for i in rows.tolist()], layout, generator, horizon)
+    maps = layout_to_maps(*layout)
+    for i in range(len(formulas)):
+        found = None
+        for j in range(i * candidates, (i + 1) * candidates):
+            s = sols[j]
+            if s is not None and not s.at_start:
+                found = (maps[j], tuple(s.actions))
+                break
+        out.append(found)
+    return out
+
+
+def make_heldout_sets(
+    env: EnvConfig, per_class: int, general: int, seed: int, max_rounds: int = 10,
+    candidates: int = 4,
+) -> list[EvalItem]:
+    """The held-out evaluation sets (module doc): ``per_class`` items of each class and
+    ``general`` items of general formulas, deterministic given ``seed``.
+
+    A set whose first round finds no feasible (formula, map) pair is left empty: ``safety``
+    (``G P``, ``P`` propositional) always is, since the one-step trace already satisfies or
+    violates ``G P``, so no episode under it exists.
+    """
+    rng = random.Random(seed)
+    gen = torch.Generator().manual_seed(seed)
+    wanted = {c: per_class for c in CLASSES} | {GENERAL: general}
+    items: list[EvalItem] = []
+    for name, count in wanted.items():
+        seen: set[Formula] = set()
+        kept: list[EvalItem] = []
+        for _ in range(max_rounds):
+            need = count - len(kept)
+            if need <= 0:
+                break
+            batch: list[Formula] = []
+            for _ in range(200 * need):
+                if len(batch) >= need + need // 2 + 2:
+                    break
+                if name == GENERAL:
+                    f = sample_general(rng, env.general_max_size)
+                else:
+                    f = sample_formula(name, rng, max_size=env.class_max_size)
+                if (f not in seen and is_heldout(f, env.heldout_fraction)
+                        and grounded_size(f) <= env.max_nodes):
+                    seen.add(f)
+                    batch.append(f)
+            found = draw_feasible_maps(batch, gen, candidates, env.horizon)
+            for f, hit in zip(batch, found, strict=True):
+                if hit is not None and len(kept) < count:
+                    kept.append(EvalItem(str(f), name, hit[0], hit[1]))
+            if not kept:
+                break
+        items += kept
+    return items
+
+
+def write_items(path: str | Path, items: Sequence[EvalItem]) -> None:
+    """Evaluation items as JSON Lines (``formula``, ``class``, ``demos: [{map, actions}]``)."""
+    with open(path, "w", encoding="utf-8") as fh:
+        for it in items:
+            fh.write(json.dumps(it.to_json(), sort_keys=True) + "\n")
+
+
+# ------------------------------------------------------------------------------ evaluation
+def uniform_policy(planner: PlannerConfig) -> CompositionalPlanner:
+    """A planner whose action distribution is uniform (zero actor head): the random policy."""
+    net = CompositionalPlanner(planner)
+    with torch.no_grad():
+        net.actor.weight.zero_()
+        net.actor.bias.zero_()
+    return net
+
+
+def run_episodes(
+    net: CompositionalPlanner,
+    items: Sequence[EvalItem],
+    greedy: bool = True,
+    seed: int = 0,
+    horizon: int = W.HORIZON,
+    chunk: int = 512,
+) -> tuple[list[bool], list[int]]:
+    """Success and episode length (actions taken) of ``net`` on every item, in batches."""
+    gen = torch.Generator(device=net.device).manual_seed(seed)
+    success: list[bool] = []
+    lengths: list[int] = []
+    was_training = net.training
+    net.eval()
+    for lo in range(0, len(items), chunk):
+        part = items[lo: lo + chunk]
+        out = rollout(net, [it.formula for it in part], [it.map for it in part], greedy=greedy,
+                      horizon=horizon, grounded=False, generator=gen)
+        success += out["success"].tolist()
+        lengths += [len(a) for a in out["actions"]]
+    net.train(was_training)
+    return success, lengths
+
+
+def success_table(items: Sequence[EvalItem], success: Sequence[bool]) -> dict[str, float]:
+    """``{set name: success rate}`` plus ``classes`` (all class items) and ``all``."""
+    table: dict[str, float] = {}
+    groups: dict[str, list[bool]] = {}
+    for it, ok in zip(items, success, strict=True):
+        groups.setdefault(it.cls, []).append(bool(ok))
+    for name in sorted(groups, key=lambda n: (EVAL_SETS + (n,)).index(n)):
+        table[name] = sum(groups[name]) / len(groups[name])
+    in_classes = [ok for it, ok in zip(items, success, strict=True) if it.cls in CLASSES]
+    if in_classes:
+        table["classes"] = sum(in_classes) / len(in_classes)
+    if success:
+        table["all"] = sum(map(bool, success)) / len(success)
+    return table

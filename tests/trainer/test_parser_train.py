@@ -1,0 +1,135 @@
+"""The parser stage end to end on a tiny generated dataset: supervised training reaches a set
+accuracy, resumes, and its checkpoint serves the eval and parse command lines (garbage in,
+a formula or a message out, never a traceback). Also the seq2seq baseline's plumbing."""
+
+import io
+import json
+
+import pytest
+from omegaconf import OmegaConf
+
+from ltl_torchrl.data import generate, write_commands
+from ltl_torchrl.eval import parser as eval_parser
+from ltl_torchrl.ltl import parse
+from ltl_torchrl.models import load_parser
+from ltl_torchrl.parse import main as parse_main
+from ltl_torchrl.trainer.__main__ import run_stage
+from ltl_torchrl.trainer.common import CONFIG_DIR, ConfigError, validate
+from ltl_torchrl.trainer.parser import Config
+
+TINY = dict(emb_dim=16, enc_hidden=32, dec_hidden=64, dec_emb=16, attn_dim=32, glove=False,
+            dropout=0.0)
+N = 16  # commands
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory):
+    """N commands, one demo each; train = val = test (a memorisation check)."""
+    d = tmp_path_factory.mktemp("tiny")
+    ds = generate(num_commands=N, demos=1, seed=0)
+    commands = [c for split in ds.splits.values() for c in split]
+    for split in ("train", "val", "test"):
+        write_commands(d / f"{split}.jsonl", commands)
+    return d
+
+
+def cfg(data_dir, out, **over):
+    base = {
+        "method": "supervised", "data": {"dir": str(data_dir)}, "model": TINY,
+        "optim": {"epochs": 20, "batch_size": 4, "lr": 1e-2},
+        "loss": {"gen_coeff": 0.1},
+        "run": {"root": str(out), "name": "sup", "checkpoint": str(out / "parser.pt")},
+        "logger": {"wandb": False},
+    }
+    for k, v in over.items():
+        base[k] = {**base.get(k, {}), **v} if isinstance(v, dict) else v
+    return base
+
+
+@pytest.fixture(scope="module")
+def trained(data_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs")
+    result = run_stage("parser", cfg(data_dir, out))
+    return out, result
+
+
+def test_tiny_supervised_run_reaches_the_set_accuracy(trained):
+    out, result = trained
+    exact, exec_ = result["best"]
+    assert exact >= 0.9 and exec_ >= 0.9, result["history"][-1]
+    assert (out / "parser.pt").is_file() and (out / "sup" / "last.pt").is_file()
+    assert (out / "sup" / "csv").is_dir()
+    losses = [h["train/loss_parser"] for h in result["history"]]
+    assert losses[-1] < 0.2 * losses[0]
+    assert "train/loss_gen" in result["history"][0]
+
+
+def test_rerun_resumes_from_the_last_epoch(trained, data_dir, capsys):
+    out, first = trained
+    again = run_stage("parser", cfg(data_dir, out, optim={"epochs": 21}))
+    assert "resumed" in capsys.readouterr().out
+    assert [h["epoch"] for h in again["history"]] == list(range(1, 22))
+    with pytest.raises(ConfigError, match="another model"):
+        run_stage("parser", cfg(data_dir, out, model={"dec_hidden": 48}))
+
+
+def test_eval_cli_scores_the_checkpoint(trained, data_dir, capsys):
+    out, _ = trained
+    capsys.readouterr()
+    split = str(data_dir / "test.jsonl")
+    assert eval_parser.main(["--checkpoint", str(out / "parser.pt"), "--split", split,
+                             "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["overall"]["n"] == N and report["overall"]["exact"] >= 0.75  # beam, not greedy
+    assert set(report["by_class"]) <= {"guarantee", "safety", "obligation", "recurrence",
+                                       "persistence", "reactivity"}
+    assert eval_parser.main(["--random", "--split", split]) == 0
+    assert f"random (n={N})" in capsys.readouterr().out
+    assert eval_parser.main(["--split", split]) == 2  # neither --checkpoint nor --random
+    assert "error:" in capsys.readouterr().err
+
+
+def test_parse_cli_handles_garbage(trained, capsys, monkeypatch):
+    out, _ = trained
+    ckpt = str(out / "parser.pt")
+    assert parse_main(["--checkpoint", ckpt, "eventually", "take", "the", "apple"]) == 0
+    formula, pretty = capsys.readouterr().out.strip().split("\n")
+    assert parse(pretty) is parse(formula)  # the pretty form names the same formula
+    assert any(sym in pretty for sym in "□◇")
+    lines = ["", "!!!", "blorf zarg", "the " * 500, "eventually take the apple"]
+    monkeypatch.setattr("sys.stdin", io.StringIO("\n".join(lines) + "\n"))
+    assert parse_main(["--checkpoint", ckpt]) == 0
+    rows = [json.loads(x) for x in capsys.readouterr().out.strip().split("\n")]
+    assert [r["sentence"] for r in rows] == lines
+    parser = load_parser(ckpt)
+    for r in rows:
+        assert parse(r["formula"]).size <= parser.config.max_len
+    assert "no words" in rows[0]["note"] and "no words" in rows[1]["note"]
+    assert rows[2]["unknown_words"] == ["blorf", "zarg"] and "none of the words" in rows[2]["note"]
+    assert "first 100 of 500" in rows[3]["note"]
+    assert parse_main(["--checkpoint", str(out / "missing.pt"), "x"]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_seq2seq_baseline_trains_and_is_scored_by_plan(data_dir, tmp_path, capsys):
+    c = cfg(data_dir, tmp_path, method="seq2seq", optim={"epochs": 2},
+            seq2seq={"emb_dim": 16, "hidden": 32, "obs_dim": 16, "glove": False},
+            run={"name": "s2s", "checkpoint": str(tmp_path / "s2s.pt")})
+    result = run_stage("parser", c)
+    assert 0.0 <= result["best"][0] <= 1.0
+    capsys.readouterr()
+    assert eval_parser.main(["--checkpoint", str(tmp_path / "s2s.pt"), "--split",
+                             str(data_dir / "test.jsonl"), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["model"] == "seq2seq" and report["overall"]["n_envs"] == N
+
+
+def test_parser_yaml_matches_the_schema_and_unknown_methods_fail(data_dir, tmp_path):
+    raw = OmegaConf.load(CONFIG_DIR / "parser.yaml")
+    raw = OmegaConf.to_container(raw, resolve=True)
+    assert raw.pop("stage") == "parser"
+    raw.pop("defaults")
+    conf = validate(raw, Config, "parser")
+    assert conf.method == "supervised" and conf.run.checkpoint.endswith("parser-supervised.pt")
+    with pytest.raises(ConfigError, match="not available"):
+        run_stage("parser", cfg(data_dir, tmp_path, method="iml"))
