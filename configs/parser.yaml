@@ -51,7 +51,7 @@ run:
   name: parser-${method}
   resume: true
   max_minutes: 20
-  checkpoint: checkpoints/parser-${method}.pt
+  export: checkpoints/parser-${method}.pt   # the best-validation model (atomic writes)
 
 logger:
   wandb: true

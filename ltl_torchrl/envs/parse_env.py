@@ -50,8 +50,9 @@ class FormulaRewards:
     steps of ``p(y_j | z, y_<j, e)``, see ``models.reward.PlannerScorer``); with
     ``scorer=None`` an accepted formula earns 1.
 
-    Every (command, formula) pair is evaluated once (``cache=True``): ``scored`` counts the
-    pairs sent to the scorer, ``scorer_calls`` the calls, ``hits`` the cached answers.
+    With ``cache=True`` every (command, formula) pair is evaluated once, ever (repeats within a
+    batch included); ``cache=False`` checks and scores every row. ``scored`` counts the pairs
+    sent to the scorer, ``scorer_calls`` the calls, ``hits`` the answers from the cache.
 
     >>> from ltl_torchrl.ltl import parse
     >>> r = FormulaRewards([[[set(), {"apple", "closer_apple"}]]])
@@ -83,7 +84,9 @@ class FormulaRewards:
                  ) -> torch.Tensor:
         """``[N]`` float32 rewards."""
         out = [0.0] * len(formulas)
-        todo: dict[tuple[int, Formula], list[int]] = {}
+        pending: list[tuple[int, Formula]] = []  # pairs for the scorer, in first-seen order
+        slots: list[list[int]] = []  # rows that take each pending pair's value
+        where: dict[tuple[int, Formula], int] = {}
         for i, (c, f) in enumerate(zip(commands, formulas, strict=True)):
             if f is None:
                 continue
@@ -91,25 +94,26 @@ class FormulaRewards:
             if self.use_cache and key in self.cache:
                 out[i] = self.cache[key]
                 self.hits += 1
-            elif key in todo:
-                todo[key].append(i)
+            elif self.use_cache and key in where:
+                slots[where[key]].append(i)
             elif self.accepted(*key):
-                todo[key] = [i]
+                where[key] = len(pending)
+                pending.append(key)
+                slots.append([i])
             elif self.use_cache:
                 self.cache[key] = 0.0
-        if todo:
-            keys = list(todo)
+        if pending:
             if self.scorer is None:
-                values = [1.0] * len(keys)
+                values = [1.0] * len(pending)
             else:
                 self.scorer_calls += 1
-                self.scored += len(keys)
-                values = self.scorer([c for c, _ in keys], [f for _, f in keys])
+                self.scored += len(pending)
+                values = self.scorer([c for c, _ in pending], [f for _, f in pending])
                 values = torch.as_tensor(values, dtype=torch.float32).reshape(-1).tolist()
-            for key, v in zip(keys, values, strict=True):
+            for key, rows, v in zip(pending, slots, values, strict=True):
                 if self.use_cache:
                     self.cache[key] = float(v)
-                for i in todo[key]:
+                for i in rows:
                     out[i] = float(v)
         return torch.tensor(out, dtype=torch.float32)
 
@@ -271,7 +275,8 @@ class ParseEnv(EnvBase):
         formulas = self.formulas(tensordict.get("action"))
         commands = command.reshape(-1).tolist()
         reward = torch.as_tensor(self.rewards(commands, formulas), dtype=torch.float32)
-        accepted = [f is not None and self._accepted(c, f) for c, f in zip(commands, formulas)]
+        accepted = [f is not None and self._accepted(c, f)
+                    for c, f in zip(commands, formulas, strict=True)]
         out = self._observe(command, batch)
         true = torch.ones(*batch, 1, dtype=torch.bool, device=self.device)
         out.update({

@@ -37,8 +37,9 @@ class CraftTaskEnv(CraftEnv):
     satisfied or already dead at step 0 is redrawn (a new map each attempt, a new formula every
     ``formula_patience`` attempts when formulas are drawn, at most ``max_redraws`` attempts).
     Rows reset from given maps (``reset(maps=...)``, ``set_state=True``) are never redrawn.
-    Formulas that no start can leave undecided are never drawn (e.g. ``G apple``: no item is
-    held at step 0); they stay usable through ``reset(formulas=...)``.
+    Formulas that no start can leave undecided are never drawn (e.g. ``G apple`` with
+    ``ground=False``: no item is held at step 0); they stay usable through
+    ``reset(formulas=...)``.
 
     Args:
         sampler (callable, optional): ``sampler(rng: random.Random) -> Formula``.
@@ -168,9 +169,9 @@ class CraftTaskEnv(CraftEnv):
     def _can_start_undecided(self, fid: int) -> bool:
         """Whether some start leaves formula ``fid`` undecided after step 0.
 
-        At step 0 no item is held and every ``closer_*`` is ``world.CLOSER_AT_START``; only
-        the landmark atoms vary. A formula decided on all 8 such letters (e.g. ``G apple``, or any ``G P``: the
-        one-step trace already satisfies or violates it) can never be an episode's task.
+        At step 0 no item is held and every ``closer_*`` of the formula's (placed) objects is
+        ``world.CLOSER_AT_START``; only the landmark atoms vary. A formula decided on all 8
+        such letters (e.g. the ungrounded ``G apple``) can never be an episode's task.
         """
         landmarks = torch.tensor(
             [[(bits >> j) & 1 for j in range(len(LANDMARKS))] for bits in range(8)],

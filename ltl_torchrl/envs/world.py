@@ -94,6 +94,9 @@ class _Tables(NamedTuple):
     cell_ids: Tensor  # [CELLS] = 0..48
     facing_one_hot: Tensor  # [4, 4] float
     one: Tensor  # [1, 1, 1] float 1 (scatter with an expanded source beats a scalar value)
+    off_map: Tensor  # [1, 1] = OFF_MAP
+    pickable: Tensor  # [N_CHANNELS] bool, by content id: the items
+    item_one_hot: Tensor  # [N_CHANNELS, 3] int64, by content id: one-hot of the item, else 0
 
 
 _TABLES: dict[torch.device, _Tables] = {}
@@ -110,6 +113,7 @@ def _tables(device: torch.device) -> _Tables:
             return torch.where(inside, r * SIZE + c, CELLS)
 
         moves = torch.tensor(list(MOVES.values()))  # [4, 2]
+        items = (torch.arange(N_CHANNELS) >= 1) & (torch.arange(N_CHANNELS) <= N_ITEMS)
         half = VIEW // 2
         span = range(-half, half + 1)
         offsets = torch.tensor([(dr, dc) for dr in span for dc in span])  # [25, 2]
@@ -128,6 +132,9 @@ def _tables(device: torch.device) -> _Tables:
             cell_ids=torch.arange(CELLS),
             facing_one_hot=torch.eye(len(FACINGS)),
             one=torch.ones(1, 1, 1),
+            off_map=torch.full((1, 1), OFF_MAP),
+            pickable=items,
+            item_one_hot=torch.eye(N_CHANNELS, dtype=torch.int64)[:, 1 : N_ITEMS + 1],
         )
         tables = _Tables(*(t.to(device) for t in tables))
         _TABLES[device] = tables
@@ -144,8 +151,9 @@ def blocks(content: Tensor) -> Tensor:
 
 
 def pickable(content: Tensor) -> Tensor:
-    """``use`` on a cell with this content picks it up: items only, never landmarks."""
-    return (content >= 1) & (content <= N_ITEMS)
+    """``use`` on a cell with this content picks it up: items (ids ``1..N_ITEMS``) only, never
+    landmarks (a table look-up by id)."""
+    return _tables(content.device).pickable.index_select(0, content)
 
 
 def object_distances(here: Tensor, positions: Tensor, inventory: Tensor) -> Tensor:
@@ -202,8 +210,8 @@ def _lookup(table: Tensor, here: Tensor, positions: Tensor) -> Tensor:
 def with_off_map(grid: Tensor) -> Tensor:
     """Flat grid ``[n, CELLS + 1]`` whose last cell is the off-map sentinel."""
     n = grid.shape[0]
-    flat = grid.reshape(n, CELLS)
-    return torch.cat([flat, flat.new_full((n, 1), OFF_MAP)], 1)
+    off_map = _tables(grid.device).off_map.expand(n, 1)
+    return torch.cat([grid.reshape(n, CELLS), off_map], 1)
 
 
 def flat_cell(agent: Tensor) -> Tensor:
@@ -297,14 +305,14 @@ def step(world: World, action: Tensor) -> tuple[World, Observation]:
     here = flat_cell(world.agent)
     target = _faced(here, facing)  # [n]; the move's target, or the cell `use` acts on
     cells = with_off_map(world.grid)
-    content = cells.gather(1, target[:, None])  # [n, 1]
-    moved = is_move & blocks(content[:, 0]).logical_not_()
-    picked = pickable(content[:, 0]).logical_and_(~is_move)
+    content = cells.gather(1, target[:, None])[:, 0]
+    moved = is_move & blocks(content).logical_not_()
+    picked = pickable(content).logical_and_(~is_move)
 
     here = torch.where(moved, target, here)
-    cells = cells.scatter(1, target[:, None], content.masked_fill(picked[:, None], EMPTY))
-    item = (content - 1).clamp_(0, N_ITEMS - 1)
-    inventory = world.inventory.scatter_add(1, item, picked[:, None].to(torch.int64))
+    cells = cells.scatter(1, target[:, None], content.masked_fill(picked, EMPTY)[:, None])
+    gained = t.item_one_hot.index_select(0, content) * picked[:, None]  # [n, 3]
+    inventory = world.inventory + gained
 
     positions = object_positions(cells)
     distance = object_distances(here, positions, inventory)

@@ -14,6 +14,7 @@ import sys
 
 SUBCOMMANDS = {
     "planner": ("ltl_torchrl.eval.planner", "greedy success of a planner checkpoint"),
+    "parser": ("ltl_torchrl.eval.parser", "Exec / Plan / Seq / Exact of a parser or baseline"),
 }
 
 

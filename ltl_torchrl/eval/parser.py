@@ -110,10 +110,12 @@ def run(args: argparse.Namespace) -> dict:
     return report
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    args = add_arguments(argparse.ArgumentParser(prog="python -m ltl_torchrl.eval parser",
-                                                 description=__doc__.splitlines()[0]))
-    args = args.parse_args(argv)
+def main(args: argparse.Namespace | Sequence[str] | None = None) -> int:
+    """Entry of ``python -m ltl_torchrl.eval parser`` (parsed ``args``) or of a test (argv)."""
+    if not isinstance(args, argparse.Namespace):
+        ap = argparse.ArgumentParser(prog="python -m ltl_torchrl.eval parser",
+                                     description=__doc__.splitlines()[0])
+        args = add_arguments(ap).parse_args(args)
     try:
         run(args)
     except (DatasetError, CheckpointError, ValueError, OSError) as err:

@@ -1,5 +1,14 @@
 """Models: the compositional recurrent planner (SPEC §4) and the parser (SPEC §5)."""
 
+from ltl_torchrl.models.decoder import AttnDecoder
+from ltl_torchrl.models.encoder import Encoded, Encoder
+from ltl_torchrl.models.parser import (
+    FormulaDistribution,
+    Parser,
+    ParserConfig,
+    load_parser,
+    make_parser_actor,
+)
 from ltl_torchrl.models.planner import (
     EMBED_KEY,
     HIDDEN_KEY,
@@ -14,15 +23,6 @@ from ltl_torchrl.models.planner import (
     save_planner,
 )
 from ltl_torchrl.models.planner_api import as_planner_net, planner_formulas, rollout, score
-from ltl_torchrl.models.decoder import AttnDecoder
-from ltl_torchrl.models.encoder import Encoded, Encoder
-from ltl_torchrl.models.parser import (
-    FormulaDistribution,
-    Parser,
-    ParserConfig,
-    load_parser,
-    make_parser_actor,
-)
 from ltl_torchrl.models.reward import PlannerScorer
 from ltl_torchrl.models.vocab import WordVocab
 

@@ -209,7 +209,7 @@ class FormulaDistribution(Distribution):
         return tokens.reshape(*sample_shape, *self.batch_shape, -1)
 
     @torch.no_grad()
-    def sample(self, sample_shape: torch.Size | Sequence[int] = torch.Size()) -> Tensor:
+    def sample(self, sample_shape: torch.Size | Sequence[int] = ()) -> Tensor:
         sample_shape = torch.Size(sample_shape)
         dec = self.parser.sample(self.enc, math.prod(sample_shape), self.max_len, self.epsilon)
         return self._shape(dec.tokens, sample_shape)

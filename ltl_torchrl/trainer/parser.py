@@ -9,9 +9,9 @@
   the demonstrations; selection on validation Plan of greedy episodes;
 - ``reinforce`` / ``iml`` — weak supervision, added to :data:`METHODS` by the next step.
 
-Every epoch writes ``<run.root>/<run.name>/last.pt`` (atomic; a rerun of the same command
-resumes from it, at epoch granularity) and, when validation improves, the best model to
-``run.checkpoint``. Scalars go to CSV (+ wandb offline / TensorBoard, ``logger.*``).
+Every epoch writes ``<run.root>/<run.name>/checkpoint.pt`` (atomic; a rerun of the same
+command resumes from it, at epoch granularity) and, when validation improves, the best model
+to ``run.export``. Scalars go to CSV (+ wandb offline / TensorBoard, ``logger.*``).
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ class RunConfig:
     name: str = "parser-supervised"
     resume: bool = True
     max_minutes: float = 20.0  # stop after the epoch that crosses this budget
-    checkpoint: str = "checkpoints/parser-supervised.pt"  # the selected (best) model
+    export: str = "checkpoints/parser-supervised.pt"  # the released (best validation) model
 
 
 @dataclass
@@ -108,7 +108,7 @@ class _Run:
     def __init__(self, cfg: Config):
         self.cfg, self.dir = cfg, run_dir(_path(cfg.run.root), cfg.run.name)
         save_config(cfg, self.dir)
-        self.last = self.dir / "last.pt"
+        self.last = self.dir / "checkpoint.pt"
         self.logger = make_loggers(cfg.logger, self.dir, cfg.run.name)
         self.start = time.monotonic()
         self.resumed: dict | None = None
@@ -170,7 +170,7 @@ def _fit(cfg: Config, model, loss_fn: Callable, data: TensorDict,
         improved = best is None or score > tuple(best)
         if improved:
             best = score
-            save_checkpoint(_path(cfg.run.checkpoint),
+            save_checkpoint(_path(cfg.run.export),
                             model.payload(epoch=epoch + 1, val=metrics, method=cfg.method))
         row = {**{f"train/{k}": v for k, v in sums.items()},
                **{f"val/{k}": v for k, v in metrics.items()}, "time/epoch_s": time.monotonic() - t0}
@@ -184,7 +184,7 @@ def _fit(cfg: Config, model, loss_fn: Callable, data: TensorDict,
             print(f"stopping: run.max_minutes={cfg.run.max_minutes} reached")
             break
     run.logger.close()
-    return {"best": best, "history": history, "checkpoint": str(_path(cfg.run.checkpoint)),
+    return {"best": best, "history": history, "checkpoint": str(_path(cfg.run.export)),
             "run_dir": str(run.dir)}
 
 
@@ -219,7 +219,8 @@ def parser_val_metrics(parser: Parser, commands: Sequence[Command], mode: str = 
     """Exact (semantic equivalence) and Exec (all demo traces accepted) of ``mode`` parses."""
     preds = parser.parse([c.sentence for c in commands], mode=mode)
     exact = sum(equivalent(p, c.parsed) for p, c in zip(preds, commands, strict=True))
-    execs = sum(accepts_all(p, [d.trace for d in c.demos]) for p, c in zip(preds, commands))
+    execs = sum(accepts_all(p, [d.trace for d in c.demos])
+                for p, c in zip(preds, commands, strict=True))
     n = max(len(commands), 1)
     return {"exact": exact / n, "exec": execs / n}
 

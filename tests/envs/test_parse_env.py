@@ -23,8 +23,9 @@ class CountingScorer:
 
     def __call__(self, commands, formulas):
         self.calls += 1
-        self.pairs += list(zip(commands, formulas))
-        return torch.tensor([0.1 * (c + 1) + 0.01 * f.size for c, f in zip(commands, formulas)])
+        self.pairs += list(zip(commands, formulas, strict=True))
+        return torch.tensor([0.1 * (c + 1) + 0.01 * f.size
+                             for c, f in zip(commands, formulas, strict=True)])
 
 
 def ids(env, text):
@@ -78,6 +79,8 @@ def test_cache_off_rescores_and_without_scorer_acceptance_is_the_reward():
     rewards([0], [parse("F apple")])
     rewards([0], [parse("F apple")])
     assert scorer.calls == 2
+    rewards([0, 0], [parse("F apple"), parse("F apple")])  # no dedup either: every row scored
+    assert scorer.calls == 3 and len(scorer.pairs) == 4
     assert FormulaRewards(TRACES)([0, 0], [parse("F apple"), parse("F flag")]).tolist() == [1, 0]
 
 

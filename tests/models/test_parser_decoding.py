@@ -97,7 +97,8 @@ def test_free_mask_forbids_pad_and_bos_and_forces_eos():
 
 
 def test_sample_and_beam_log_probs_equal_teacher_forcing(parser, enc):
-    dec = parser.sample(enc, k=4, max_len=9, epsilon=0.15, generator=torch.Generator().manual_seed(3))
+    g = torch.Generator().manual_seed(3)
+    dec = parser.sample(enc, k=4, max_len=9, epsilon=0.15, generator=g)
     tf = parser.formula_log_prob(enc.repeat(4), dec.tokens, 9)
     assert torch.allclose(dec.log_prob, tf, atol=1e-4)
     tokens, scores = parser.beam(enc, 9, width=5)

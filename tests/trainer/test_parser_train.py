@@ -38,7 +38,7 @@ def cfg(data_dir, out, **over):
         "method": "supervised", "data": {"dir": str(data_dir)}, "model": TINY,
         "optim": {"epochs": 20, "batch_size": 4, "lr": 1e-2},
         "loss": {"gen_coeff": 0.1},
-        "run": {"root": str(out), "name": "sup", "checkpoint": str(out / "parser.pt")},
+        "run": {"root": str(out), "name": "sup", "export": str(out / "parser.pt")},
         "logger": {"wandb": False},
     }
     for k, v in over.items():
@@ -57,7 +57,7 @@ def test_tiny_supervised_run_reaches_the_set_accuracy(trained):
     out, result = trained
     exact, exec_ = result["best"]
     assert exact >= 0.9 and exec_ >= 0.9, result["history"][-1]
-    assert (out / "parser.pt").is_file() and (out / "sup" / "last.pt").is_file()
+    assert (out / "parser.pt").is_file() and (out / "sup" / "checkpoint.pt").is_file()
     assert (out / "sup" / "csv").is_dir()
     losses = [h["train/loss_parser"] for h in result["history"]]
     assert losses[-1] < 0.2 * losses[0]
@@ -114,7 +114,7 @@ def test_parse_cli_handles_garbage(trained, capsys, monkeypatch):
 def test_seq2seq_baseline_trains_and_is_scored_by_plan(data_dir, tmp_path, capsys):
     c = cfg(data_dir, tmp_path, method="seq2seq", optim={"epochs": 2},
             seq2seq={"emb_dim": 16, "hidden": 32, "obs_dim": 16, "glove": False},
-            run={"name": "s2s", "checkpoint": str(tmp_path / "s2s.pt")})
+            run={"name": "s2s", "export": str(tmp_path / "s2s.pt")})
     result = run_stage("parser", c)
     assert 0.0 <= result["best"][0] <= 1.0
     capsys.readouterr()
@@ -130,6 +130,6 @@ def test_parser_yaml_matches_the_schema_and_unknown_methods_fail(data_dir, tmp_p
     assert raw.pop("stage") == "parser"
     raw.pop("defaults")
     conf = validate(raw, Config, "parser")
-    assert conf.method == "supervised" and conf.run.checkpoint.endswith("parser-supervised.pt")
+    assert conf.method == "supervised" and conf.run.export.endswith("parser-supervised.pt")
     with pytest.raises(ConfigError, match="not available"):
         run_stage("parser", cfg(data_dir, tmp_path, method="iml"))
