@@ -24,8 +24,7 @@ run: $(STAMP)
 	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.data stats data/machine
 
 bench: $(STAMP)
-	OMP_NUM_THREADS=1 $(BIN)/python benchmarks/bench_ltl.py
-	OMP_NUM_THREADS=1 $(BIN)/python benchmarks/bench_craft.py
+	for b in benchmarks/bench_*.py; do OMP_NUM_THREADS=1 $(BIN)/python $$b || exit 1; done
 
 lint: $(STAMP)
 	$(BIN)/ruff check ltl_torchrl tests benchmarks

@@ -15,9 +15,9 @@ data:
 model:                      # ltl_torchrl.models.ParserConfig
   emb_dim: 50               # 50 = GloVe 6B-50d (used when the `glove` extra is installed)
   enc_hidden: 128           # BiLSTM units per direction
-  dec_hidden: 128
+  dec_hidden: 256
   dec_emb: 32
-  attn_dim: 64
+  attn_dim: 128
   layers: 2
   dropout: 0.2
   max_len: 20               # formula length budget (tokens); the longest machine formula is 17

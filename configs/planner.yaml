@@ -1,5 +1,6 @@
 # Planner pretraining with A2C (SPEC §4): python -m ltl_torchrl.trainer --config-name planner
 # Every value of the schema (ltl_torchrl/trainer/planner.py: Config) is named here once.
+# Released settings (Kuo et al.) differ where marked `released:`; docs/planner.md says why.
 defaults:
   - hydra_defaults
   - _self_
@@ -10,13 +11,15 @@ threads: 1
 
 env:
   n_envs: 128
-  max_nodes: 48
+  max_nodes: 32  # grounded trees of <= 16-symbol formulas have <= 32 nodes
   class_max_size: 16
   general_max_size: 10
   p_general: 0.3
   class_weights: null
   formulas: null
   heldout_fraction: 0.1
+  feasible_only: true
+  feasible_maps: 2
   max_formulas: 8192
   horizon: 20
 
@@ -36,14 +39,14 @@ collector:
 loss:
   gamma: 0.9
   lmbda: 0.95
-  entropy_coeff: 0.1
+  entropy_coeff: 0.05  # released: 0.1 (annealed to train.entropy_coeff_final)
   critic_coeff: 0.5
   loss_critic_type: l2
-  normalize_advantage: false
-  bptt: true
+  normalize_advantage: true
+  bptt: false  # gradients stop at the stored recurrent state, as the released code
 
 optim:
-  name: rmsprop
+  name: adam  # released: rmsprop
   lr: 1.0e-3
   alpha: 0.99
   eps: 1.0e-5
@@ -51,9 +54,10 @@ optim:
   anneal_lr: false
 
 train:
-  total_frames: 2000000
-  minibatches: 1
-  entropy_coeff_final: null
+  total_frames: 5000000
+  max_minutes: 42  # wall-clock budget of the training loop (resumes count)
+  minibatches: 16  # 16 updates of 128 frames per 2048-frame batch (released: 1 update)
+  entropy_coeff_final: 0.01
 
 eval:
   interval: 25

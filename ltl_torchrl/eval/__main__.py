@@ -1,8 +1,9 @@
 """``python -m ltl_torchrl.eval SUBCOMMAND ...``: evaluation entry points.
 
-Subcommands: ``planner`` (:mod:`ltl_torchrl.eval.planner`). A ``parser`` subcommand plugs in the
-same way: a module with ``add_arguments(parser)`` and ``main(args) -> int`` listed in
-``SUBCOMMANDS``. Bad inputs print one ``error:`` line and exit with status 2.
+Subcommands: ``planner`` and ``planner-curve`` (:mod:`ltl_torchrl.eval.planner`). A ``parser``
+subcommand plugs in the same way: a module with an ``add_arguments(parser)`` and a
+``main(args) -> int`` function, listed in ``SUBCOMMANDS``. Bad inputs print one ``error:``
+line and exit with status 2.
 """
 
 from __future__ import annotations
@@ -12,8 +13,11 @@ import importlib
 import os
 import sys
 
+#: name -> (module, help[, add_arguments function name, main function name])
 SUBCOMMANDS = {
     "planner": ("ltl_torchrl.eval.planner", "greedy success of a planner checkpoint"),
+    "planner-curve": ("ltl_torchrl.eval.planner", "learning curve PNG of a planner run",
+                      "add_curve_arguments", "curve_main"),
     "parser": ("ltl_torchrl.eval.parser", "Exec / Plan / Seq / Exact of a parser or baseline"),
 }
 
@@ -22,16 +26,17 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     ap = argparse.ArgumentParser(prog="python -m ltl_torchrl.eval", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="command", required=True, metavar="SUBCOMMAND")
-    modules = {}
-    for name, (module_name, help_text) in SUBCOMMANDS.items():
+    mains = {}
+    for name, (module_name, help_text, *fns) in SUBCOMMANDS.items():
+        add_fn, main_fn = fns or ("add_arguments", "main")
         module = importlib.import_module(module_name)
-        modules[name] = module
-        module.add_arguments(sub.add_parser(name, help=help_text, description=module.__doc__,
-                                            formatter_class=argparse.RawDescriptionHelpFormatter))
+        mains[name] = getattr(module, main_fn)
+        getattr(module, add_fn)(sub.add_parser(
+            name, help=help_text, description=module.__doc__,
+            formatter_class=argparse.RawDescriptionHelpFormatter))
     args = ap.parse_args(argv)
-    module = modules[args.command]
     try:
-        return module.main(args)
+        return mains[args.command](args)
     except (ValueError, FileNotFoundError) as err:  # EvalError and other input errors
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -3,11 +3,12 @@
     python -m ltl_torchrl.eval parser --checkpoint checkpoints/parser-supervised.pt \\
         --split data/machine/test.jsonl [--planner checkpoints/planner.pt] [--json]
     python -m ltl_torchrl.eval parser --random --split data/machine/test.jsonl [--planner P]
+    python -m ltl_torchrl.eval parser --truth --split data/machine/test.jsonl --planner P
     python -m ltl_torchrl.eval parser --checkpoint checkpoints/parser-seq2seq.pt --split ...
 
 A parser checkpoint is decoded with masked beam search (``--decode``, ``--beam``) and scored
 by Exec / Seq / Exact (+ Plan with ``--planner``); ``--random`` scores uniformly drawn valid
-formulas (the Random baseline); a seq2seq checkpoint (the end-to-end baseline) is run
+formulas (the Random baseline), ``--truth`` the true formulas (Plan's ceiling for a planner); a seq2seq checkpoint (the end-to-end baseline) is run
 greedily on every demo map and scored by Plan. Errors print one line and exit 2.
 """
 
@@ -40,8 +41,10 @@ def random_predictions(n: int, max_len: int = 20, seed: int = 0,
 
 def evaluate(commands: Sequence, *, parser: Parser | None = None,
              agent: Seq2SeqAgent | None = None, planner=None, decode: str = "beam",
-             beam: int = 10, max_len: int | None = None, seed: int = 0) -> dict:
-    """The report of one model (``parser``), the seq2seq ``agent``, or Random (neither)."""
+             beam: int = 10, max_len: int | None = None, seed: int = 0,
+             truth: bool = False) -> dict:
+    """The report of one model (``parser``), the seq2seq ``agent``, the true formulas
+    (``truth``: the planner's ceiling for Plan), or Random (none of these)."""
     start = time.perf_counter()
     if agent is not None:
         rows = [(c, d) for c in commands for d in c.demos]
@@ -53,7 +56,9 @@ def evaluate(commands: Sequence, *, parser: Parser | None = None,
         report = plan_only(commands, traces)
         report["model"] = "seq2seq"
     else:
-        if parser is not None:
+        if truth:
+            preds, name = [c.parsed for c in commands], "true formulas"
+        elif parser is not None:
             preds = parser.parse([c.sentence for c in commands], mode=decode, width=beam,
                                  max_len=max_len)
             name = f"parser ({decode}{f' {beam}' if decode == 'beam' else ''})"
@@ -80,6 +85,8 @@ def _load_model(path: str):
 def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--checkpoint", help="parser or seq2seq checkpoint (omit with --random)")
     p.add_argument("--random", action="store_true", help="score the Random baseline")
+    p.add_argument("--truth", action="store_true",
+                   help="score the true formulas (Plan: the planner's ceiling)")
     p.add_argument("--split", required=True, help="a JSON Lines split with formulas")
     p.add_argument("--planner", help="planner checkpoint, for Plan (parser and Random)")
     p.add_argument("--decode", default="beam", choices=("beam", "greedy"))
@@ -93,13 +100,14 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> dict:
     torch.set_num_threads(1)
-    if bool(args.checkpoint) == bool(args.random):
-        raise ValueError("give --checkpoint PATH or --random (one of them)")
+    if bool(args.checkpoint) + bool(args.random) + bool(args.truth) != 1:
+        raise ValueError("give one of --checkpoint PATH, --random, --truth")
     commands = load_commands(args.split, require_formula=True)
     parser, agent = _load_model(args.checkpoint) if args.checkpoint else (None, None)
     planner = load_planner(args.planner) if args.planner and agent is None else None
     report = evaluate(commands, parser=parser, agent=agent, planner=planner,
-                      decode=args.decode, beam=args.beam, max_len=args.max_len, seed=args.seed)
+                      decode=args.decode, beam=args.beam, max_len=args.max_len, seed=args.seed,
+                      truth=args.truth)
     report.update(split=args.split, checkpoint=args.checkpoint, planner=args.planner)
     if args.json:
         print(json.dumps(report, indent=2, sort_keys=True))

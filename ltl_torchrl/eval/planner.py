@@ -58,7 +58,8 @@ def load_checkpoint_planner(path: str | Path) -> CompositionalPlanner:
         msg = str(err).splitlines()[0] if str(err) else type(err).__name__
         raise EvalError(f"checkpoint {p} is not a usable planner checkpoint: {msg}") from None
     except Exception as err:  # unreadable file (pickle, zip, EOF errors)
-        raise EvalError(f"checkpoint {p} is not a readable torch file ({err})") from None
+        first = (str(err).splitlines() or [type(err).__name__])[0][:200]
+        raise EvalError(f"checkpoint {p} is not a readable torch file ({first})") from None
 
 
 def read_formulas(path: str | Path) -> list[tuple[int, str]]:
@@ -199,4 +200,69 @@ def main(args: argparse.Namespace) -> int:
         print(table(result))
         for s in skipped:
             print(f"skipped (no feasible map): {s}", file=sys.stderr)
+    return 0
+
+
+# ------------------------------------------------------------------------------ learning curve
+def read_scalars(run: str | Path, name: str) -> list[tuple[int, float]]:
+    """``(frames, value)`` of one logged scalar of a planner run (``runs/<name>``), the last
+    value per step (a resumed run may log an iteration twice)."""
+    run = Path(run)
+    path = run / "csv" / run.name / "scalars" / f"{name}.csv"
+    if not path.is_file():
+        return []
+    values: dict[int, float] = {}
+    for line in path.read_text().split():
+        step, value = line.split(",")
+        values[int(float(step))] = float(value)
+    return sorted(values.items())
+
+
+def plot_curve(run: str | Path, out: str | Path) -> Path:
+    """The learning curve of a run: training success (sampled policy, all training formulas,
+    smoothed) and greedy held-out success (six classes pooled, general) against frames."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    train = read_scalars(run, "train/success_rate")
+    if not train:
+        raise EvalError(f"no logged scalars under {run}/csv (is it a planner run directory?)")
+    fig, ax = plt.subplots(figsize=(7, 4))
+    frames, values = zip(*train, strict=True)
+    k = max(1, len(values) // 50)
+    smooth = [sum(values[max(0, i - k + 1): i + 1]) / len(values[max(0, i - k + 1): i + 1])
+              for i in range(len(values))]
+    ax.plot([f / 1e6 for f in frames], smooth, color="0.6", label="train (sampled, smoothed)")
+    for key, label, style in [("eval/classes", "held-out six classes (greedy)", "-o"),
+                              ("eval/general", "held-out general <= 10 symbols (greedy)", "-s")]:
+        pts = read_scalars(run, key)
+        if pts:
+            ax.plot([f / 1e6 for f, _ in pts], [v for _, v in pts], style, markersize=3,
+                    label=label)
+    rnd = read_scalars(run, "random/all")
+    if rnd:
+        ax.axhline(rnd[-1][1], color="k", linestyle=":", label="random policy (held-out)")
+    ax.set_xlabel("frames (millions)")
+    ax.set_ylabel("success rate")
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(f"Planner A2C: {Path(run).name}")
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def add_curve_arguments(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument("--run", required=True, help="a planner run directory (runs/<name>)")
+    ap.add_argument("--out", required=True, help="PNG to write")
+
+
+def curve_main(args: argparse.Namespace) -> int:
+    print(plot_curve(args.run, args.out))
     return 0

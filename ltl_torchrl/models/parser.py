@@ -45,9 +45,9 @@ class ParserConfig:
 
     emb_dim: int = 50  # word embeddings (50: GloVe 6B-50d)
     enc_hidden: int = 128  # per direction
-    dec_hidden: int = 128
+    dec_hidden: int = 256
     dec_emb: int = 32  # formula-token / generator-word input embeddings
-    attn_dim: int = 64
+    attn_dim: int = 128
     layers: int = 2
     dropout: float = 0.2
     max_len: int = 20  # formula length budget (tokens); curricula pass their own

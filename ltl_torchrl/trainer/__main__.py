@@ -13,10 +13,11 @@ import sys
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from ltl_torchrl.trainer.checkpoint import CheckpointError
 from ltl_torchrl.trainer.common import CONFIG_DIR, ConfigError, validate
 
 STAGES = ("data", "planner", "parser", "eval", "report", "pipeline")
-USER_ERRORS = (ConfigError, ValueError, FileNotFoundError, KeyError)
+USER_ERRORS = (ConfigError, CheckpointError, ValueError, FileNotFoundError, KeyError)
 
 
 def run_stage(stage: str, cfg: DictConfig | dict):

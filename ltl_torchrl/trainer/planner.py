@@ -88,6 +88,7 @@ class TrainConfig:
     """The ``train`` group: budget and schedules."""
 
     total_frames: int = 2_000_000
+    max_minutes: float | None = None  # training wall-clock budget, summed over restarts
     minibatches: int = 1  # updates per batch, on disjoint sets of rows
     entropy_coeff_final: float | None = None  # linear anneal of loss.entropy_coeff to this
 
@@ -295,8 +296,12 @@ def run(cfg: Config) -> dict[str, Any]:
     logger = make_loggers(cfg.logger, directory, cfg.run.name)
 
     def schedules() -> dict[str, float]:
-        """Learning rate and entropy coefficient at the current frame count."""
-        frac = min(progress.frames / max(cfg.train.total_frames, 1), 1.0)
+        """Learning rate and entropy coefficient at the current point of the budget (frames or
+        minutes, whichever is nearer its end)."""
+        frac = progress.frames / max(cfg.train.total_frames, 1)
+        if cfg.train.max_minutes:
+            frac = max(frac, progress.elapsed / (60 * cfg.train.max_minutes))
+        frac = min(frac, 1.0)
         lr = cfg.optim.lr * (1.0 - frac) if cfg.optim.anneal_lr else cfg.optim.lr
         for group in optim.param_groups:
             group["lr"] = lr
@@ -319,8 +324,13 @@ def run(cfg: Config) -> dict[str, Any]:
     def checkpoint() -> None:
         save_state(ckpt_path, net, optim, progress, cfg)
 
+    def out_of_budget() -> bool:
+        minutes = cfg.train.max_minutes
+        return (progress.frames >= cfg.train.total_frames
+                or (minutes is not None and progress.elapsed >= 60 * minutes))
+
     collector = None
-    if progress.frames < cfg.train.total_frames:
+    if not out_of_budget():
         collector = make_collector(cfg.collector, env_factory(cfg.env, planner_cfg),
                                    actor_critic.get_policy_operator())
         collector.set_seed(cfg.seed + 7919 * progress.iteration)  # fresh maps after a resume
@@ -362,7 +372,7 @@ def run(cfg: Config) -> dict[str, Any]:
             logger.log_metrics(metrics, step=progress.frames)
             print(_line(progress, metrics), flush=True)
 
-            done = progress.frames >= cfg.train.total_frames
+            done = out_of_budget()
             if done or progress.iteration % cfg.run.checkpoint_interval == 0:
                 checkpoint()
             if done:

@@ -65,6 +65,8 @@ class EnvConfig:
     class_weights: dict[str, float] | None = None  # default: uniform over ltl.CLASSES
     formulas: list[str] | None = None  # a fixed training set instead (tiny runs, tests)
     heldout_fraction: float = 0.1
+    feasible_only: bool = True  # keep formulas the oracle satisfies on some random map
+    feasible_maps: int = 2  # random maps tried per formula by that check
     max_formulas: int = 8192  # CraftTaskEnv registry bound (then it redraws seen formulas)
     horizon: int = W.HORIZON
 
@@ -92,7 +94,10 @@ class TrainingFormulas:
     With probability ``p_general`` a general formula of at most ``general_max_size`` symbols,
     else a formula of a class drawn by ``class_weights``, of at most ``class_max_size``
     symbols. Formulas in the held-out partition, or whose grounded tree exceeds ``max_nodes``,
-    are rejected and redrawn. A picklable object (collector workers are spawned).
+    are rejected and redrawn. With ``feasible_only``, formulas are drawn ``pool`` at a time and
+    only those the oracle can satisfy on at least one of ``feasible_maps`` random maps are
+    kept (``G tree``, ``apple U G flag``, ... would only teach that every episode fails). A
+    picklable object (collector workers are spawned).
     """
 
     def __init__(self, cfg: EnvConfig):
@@ -101,12 +106,17 @@ class TrainingFormulas:
         self.general_max_size = cfg.general_max_size
         self.heldout_fraction = cfg.heldout_fraction
         self.max_nodes = cfg.max_nodes
+        self.feasible_only = cfg.feasible_only
+        self.feasible_maps = cfg.feasible_maps
+        self.pool = 256
+        self.horizon = cfg.horizon
         weights = cfg.class_weights or {c: 1.0 for c in CLASSES}
         unknown = set(weights) - set(CLASSES)
         if unknown:
             raise ValueError(f"env.class_weights: unknown classes {sorted(unknown)}")
         self.classes = [c for c in CLASSES if weights.get(c, 0) > 0]
         self.weights = [weights[c] for c in self.classes]
+        self._queue: list[Formula] = []
 
     def draw(self, rng: random.Random) -> Formula:
         """One formula of the training distribution, held-out ones included."""
@@ -115,12 +125,26 @@ class TrainingFormulas:
         cls = rng.choices(self.classes, self.weights)[0]
         return sample_formula(cls, rng, max_size=self.class_max_size)
 
-    def __call__(self, rng: random.Random) -> Formula:
+    def allowed(self, rng: random.Random) -> Formula:
+        """One formula outside the held-out partition that fits ``max_nodes``."""
         for _ in range(1000):
             f = self.draw(rng)
             if not is_heldout(f, self.heldout_fraction) and grounded_size(f) <= self.max_nodes:
                 return f
         raise RuntimeError("TrainingFormulas: 1000 rejections in a row; check env config")
+
+    def __call__(self, rng: random.Random) -> Formula:
+        if not self.feasible_only:
+            return self.allowed(rng)
+        for _ in range(100):
+            if self._queue:
+                return self._queue.pop()
+            batch = [self.allowed(rng) for _ in range(self.pool)]
+            gen = torch.Generator().manual_seed(rng.getrandbits(62))
+            found = draw_feasible_maps(batch, gen, self.feasible_maps, self.horizon)
+            self._queue = [f for f, hit in zip(batch, found, strict=True) if hit is not None]
+            self._queue.reverse()
+        raise RuntimeError("TrainingFormulas: no feasible formula in 100 pools")
 
 
 # ------------------------------------------------------------------------------ env, model

@@ -85,7 +85,9 @@ def test_eval_cli_scores_the_checkpoint(trained, data_dir, capsys):
                                        "persistence", "reactivity"}
     assert eval_parser.main(["--random", "--split", split]) == 0
     assert f"random (n={N})" in capsys.readouterr().out
-    assert eval_parser.main(["--split", split]) == 2  # neither --checkpoint nor --random
+    assert eval_parser.main(["--truth", "--split", split, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["overall"]["exact"] == 1.0
+    assert eval_parser.main(["--split", split]) == 2  # no model named
     assert "error:" in capsys.readouterr().err
 
 

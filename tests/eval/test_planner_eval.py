@@ -1,0 +1,104 @@
+"""``python -m ltl_torchrl.eval planner``: JSON results, per-class rates, clean input errors."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from ltl_torchrl.eval.__main__ import main
+from ltl_torchrl.models import CompositionalPlanner, save_planner
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    path = tmp_path_factory.mktemp("ckpt") / "planner.pt"
+    torch.manual_seed(0)
+    save_planner(CompositionalPlanner(obs_hidden=16, rnn_hidden=16, out_state=8), path)
+    return path
+
+
+def write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+def test_cli_prints_json_with_per_class_rates(checkpoint, tmp_path):
+    formulas = write(tmp_path / "f.txt", "F apple\n# a comment\n\nG F tree\nF (pear & F house)\n")
+    out = subprocess.run(
+        [sys.executable, "-m", "ltl_torchrl.eval", "planner", "--checkpoint", str(checkpoint),
+         "--formulas", str(formulas), "--episodes", "3", "--seed", "1", "--json"],
+        cwd=REPO, env={**os.environ, "OMP_NUM_THREADS": "1"}, capture_output=True, text=True,
+        timeout=180)
+    assert out.returncode == 0, out.stderr[-2000:]
+    result = json.loads(out.stdout)
+    assert result["episodes"] == 9 and result["oracle_success_rate"] == 1.0
+    assert set(result["per_class"]) == {"guarantee", "recurrence", "general"}
+    assert all(r["episodes"] == 3 for r in result["per_class"].values())
+    for rate in [result["success_rate"], result["random_success_rate"],
+                 *(r["success_rate"] for r in result["per_class"].values())]:
+        assert 0.0 <= rate <= 1.0
+
+
+def test_split_file_uses_its_demo_maps(checkpoint, tmp_path, capsys):
+    m1 = {"agent": [3, 3], "facing": "down", "objects": {"apple": [1, 3]}}
+    m2 = {"agent": [0, 0], "facing": "up", "objects": {"apple": [6, 6], "tree": [3, 3]}}
+    lines = [{"formula": "F apple", "class": "guarantee", "demos": [{"map": m1}, {"map": m2}]},
+             {"formula": "F tree", "demos": [{"map": m2}]}]
+    split = write(tmp_path / "test.jsonl", "".join(json.dumps(x) + "\n" for x in lines))
+    assert main(["planner", "--checkpoint", str(checkpoint), "--split", str(split),
+                 "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["episodes"] == 3
+    assert result["per_class"]["guarantee"]["episodes"] == 3  # F tree: syntactic class
+    assert main(["planner", "--checkpoint", str(checkpoint), "--split", str(split),
+                 "--episodes", "1"]) == 0
+    table = capsys.readouterr().out
+    assert "planner" in table and "random" in table and "oracle" in table
+
+
+def _error(capsys, argv):
+    code = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and err[0].startswith("error: "), err
+    return err[0]
+
+
+def test_input_errors_are_one_line_and_exit_2(checkpoint, tmp_path, capsys):
+    good = write(tmp_path / "ok.txt", "F apple\n")
+    bad = write(tmp_path / "bad.txt", "F apple\nF (apple &\n")
+    msg = _error(capsys, ["planner", "--checkpoint", str(tmp_path / "nope.pt"),
+                          "--formulas", str(good)])
+    assert "does not exist" in msg
+    msg = _error(capsys, ["planner", "--checkpoint", str(checkpoint), "--formulas", str(bad)])
+    assert f"{bad}:2:" in msg and "cannot parse" in msg
+    msg = _error(capsys, ["planner", "--checkpoint", str(checkpoint),
+                          "--formulas", str(tmp_path / "missing.txt")])
+    assert "does not exist" in msg
+    split = write(tmp_path / "s.jsonl", '{"formula": "F apple"}\n')
+    msg = _error(capsys, ["planner", "--checkpoint", str(checkpoint), "--split", str(split)])
+    assert f"{split}:1:" in msg and "demos" in msg
+
+
+def test_foreign_or_mismatched_checkpoints_are_refused(checkpoint, tmp_path, capsys):
+    formulas = write(tmp_path / "ok.txt", "F apple\n")
+    foreign = tmp_path / "parser.pt"
+    torch.save({"kind": "parser", "state_dict": {}}, foreign)
+    msg = _error(capsys, ["planner", "--checkpoint", str(foreign), "--formulas", str(formulas)])
+    assert "not a usable planner checkpoint" in msg
+    # weights of one architecture under the config of another
+    ckpt = torch.load(checkpoint, weights_only=True)
+    ckpt["planner_config"]["rnn_hidden"] = 32
+    mismatched = tmp_path / "mismatched.pt"
+    torch.save(ckpt, mismatched)
+    msg = _error(capsys, ["planner", "--checkpoint", str(mismatched), "--formulas",
+                          str(formulas)])
+    assert "another architecture" in msg
+    garbage = write(tmp_path / "garbage.pt", "not a torch file")
+    msg = _error(capsys, ["planner", "--checkpoint", str(garbage), "--formulas", str(formulas)])
+    assert "garbage.pt" in msg
