@@ -19,9 +19,9 @@ test: $(STAMP)
 	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -n 2 tests; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: NO TESTS WERE COLLECTED (pytest exit 5)"; exit 0; fi; exit $$rc
 
+# The pipeline (configs/pipeline.yaml): data -> parser -> eval -> report (runs/pipeline/report.md).
 run: $(STAMP)
-	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.data generate --out data/machine --seed 0
-	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.data stats data/machine
+	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.trainer
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do OMP_NUM_THREADS=1 $(BIN)/python $$b || exit 1; done

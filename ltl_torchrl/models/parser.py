@@ -72,7 +72,7 @@ class Parser(nn.Module):
                      dropout=cfg.dropout, attn_dim=cfg.attn_dim)
         self.decoder = AttnDecoder(len(self.formulas), m, **sizes)
         self.generator = AttnDecoder(len(words), m, **sizes) if cfg.generator else None
-        self._masks: dict[int, FormulaMask] = {}
+        self._masks: dict[tuple, FormulaMask] = {}
 
     def init_embeddings(self) -> str:
         """GloVe rows for the known words when enabled and installed; returns a log line."""
@@ -99,10 +99,10 @@ class Parser(nn.Module):
 
     def mask(self, max_len: int | None = None) -> FormulaMask:
         """The (cached) formula constraint for a length budget (default ``config.max_len``)."""
-        n = int(max_len or self.config.max_len)
-        if n not in self._masks:
-            self._masks[n] = FormulaMask(self.formulas, n, device=self.device)
-        return self._masks[n]
+        key = (int(max_len or self.config.max_len), self.device)
+        if key not in self._masks:
+            self._masks[key] = FormulaMask(self.formulas, key[0], device=self.device)
+        return self._masks[key]
 
     # ---- likelihoods ------------------------------------------------------------------
     def formula_log_prob(self, enc: Encoded, targets: Tensor, max_len: int | None = None

@@ -2,30 +2,24 @@
 
 Stages (one YAML each under ``configs/``): ``data``, ``planner``, ``parser``, ``eval``, ``report``
 and ``pipeline`` (the default, chaining them). Each stage module defines a ``Config`` dataclass
-(the schema: unknown keys and wrong types fail at start) and ``run(cfg)``.
+(the schema: unknown keys and wrong types fail at start) and ``run(cfg)``. User errors print
+one line and exit 2; set ``LTL_TORCHRL_DEBUG=1`` for the traceback.
 """
 
 from __future__ import annotations
 
-import importlib
+import os
 import sys
 
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from ltl_torchrl.trainer.checkpoint import CheckpointError
-from ltl_torchrl.trainer.common import CONFIG_DIR, ConfigError, validate
+from ltl_torchrl.trainer.common import CONFIG_DIR, ConfigError
+from ltl_torchrl.trainer.stages import STAGES, run_stage
 
-STAGES = ("data", "planner", "parser", "eval", "report", "pipeline")
-USER_ERRORS = (ConfigError, CheckpointError, ValueError, FileNotFoundError, KeyError)
+USER_ERRORS = (ConfigError, ValueError, FileNotFoundError, KeyError)
 
-
-def run_stage(stage: str, cfg: DictConfig | dict):
-    """Validate ``cfg`` against the stage's schema and run it; returns what the stage returns."""
-    if stage not in STAGES:
-        raise ConfigError(f"unknown stage {stage!r}; expected one of {', '.join(STAGES)}")
-    module = importlib.import_module(f"ltl_torchrl.trainer.{stage}")
-    return module.run(validate(cfg, module.Config, stage))
+__all__ = ["STAGES", "main", "run_stage"]
 
 
 @hydra.main(config_path=str(CONFIG_DIR), config_name="pipeline", version_base=None)
@@ -35,6 +29,8 @@ def main(cfg: DictConfig) -> None:
     try:
         run_stage(stage, cfg)
     except USER_ERRORS as err:
+        if os.environ.get("LTL_TORCHRL_DEBUG"):
+            raise
         print(f"error: {err}", file=sys.stderr)
         sys.exit(2)
 

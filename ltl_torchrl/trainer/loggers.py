@@ -46,7 +46,8 @@ class Loggers:
 
 
 def make_loggers(cfg: LoggerConfig, run_dir: str | Path, exp_name: str) -> Loggers:
-    """CSV under ``run_dir/csv``; wandb under ``run_dir/wandb``; TensorBoard under ``run_dir/tb``."""
+    """CSV under ``run_dir/csv``, wandb under ``run_dir/wandb``, TensorBoard under ``run_dir/tb``.
+    """
     run_dir = Path(run_dir).absolute()
     loggers: list[Logger] = [CSVLogger(exp_name, log_dir=str(run_dir / "csv"))]
     if cfg.wandb:

@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from ltl_torchrl.trainer.__main__ import run_stage
+from ltl_torchrl.trainer.stages import run_stage
 from ltl_torchrl.trainer.common import ConfigError
 
 

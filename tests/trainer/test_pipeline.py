@@ -1,0 +1,97 @@
+"""The pipeline stage end to end on a tiny dataset (data → parser → eval → report), the eval
+stage's Plan with an (untrained) planner checkpoint, and the eval stage's input errors."""
+
+import json
+
+import pytest
+from PIL import Image
+
+from ltl_torchrl.models import CompositionalPlanner
+from ltl_torchrl.models.planner import PlannerConfig, save_planner
+from ltl_torchrl.trainer.stages import run_stage
+from ltl_torchrl.trainer.common import ConfigError
+
+TINY = dict(emb_dim=16, enc_hidden=32, dec_hidden=64, dec_emb=16, attn_dim=32, glove=False,
+            dropout=0.0)
+
+
+def pipeline_cfg(tmp, planner):
+    return {
+        "name": "tiny", "root": str(tmp / "runs"),
+        "data": {"out": str(tmp / "data"), "num_commands": 20, "demos": 1, "seed": 0},
+        "parser": {"method": "supervised", "skip_if_checkpoint": True, "model": TINY,
+                   "optim": {"epochs": 2, "batch_size": 8, "lr": 1e-2},
+                   "run": {"root": str(tmp / "runs"), "name": "parser",
+                           "export": str(tmp / "parser.pt")},
+                   "logger": {"wandb": False}},
+        "eval": {"planner": str(planner), "beam": 2},
+        "report": {"tracks": 2},
+    }
+
+
+@pytest.fixture(scope="module")
+def piped(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("pipe")
+    return tmp, run_stage("pipeline", pipeline_cfg(tmp, tmp / "no-planner.pt"))
+
+
+def test_pipeline_writes_the_report_table_and_valid_pngs(piped):
+    tmp, out = piped
+    run = tmp / "runs" / "tiny"
+    report = (run / "report.md").read_text()
+    assert out["report"] == str(run / "report.md")
+    assert "| parser (beam 2) (n=" in report and "| random (n=" in report
+    assert "Plan skipped" in report and "demonstrations" in report
+    pngs = sorted(run.glob("*.png"))
+    assert (run / "parser_curve.png") in pngs and (run / "track_1.png") in pngs
+    for png in pngs:
+        assert f"]({png.name})" in report
+        with Image.open(png) as im:
+            im.verify()
+        with Image.open(png) as im:
+            assert im.size[0] > 0 and im.size[1] > 0
+    result = json.loads((run / "eval.json").read_text())
+    for rep in result["reports"].values():
+        for agg in [rep["overall"], *rep["by_class"].values()]:
+            for m in ("exec", "seq", "exact"):
+                assert 0.0 <= agg[m] <= 1.0
+            assert "plan" not in agg
+
+
+def test_eval_and_report_with_a_planner_reuse_the_checkpoint(piped, capsys):
+    tmp, _ = piped
+    planner = tmp / "planner.pt"
+    save_planner(CompositionalPlanner(PlannerConfig()), planner)
+    cfg = pipeline_cfg(tmp, planner)
+    cfg["name"] = "tiny-plan"
+    stamp = (tmp / "parser.pt").stat().st_mtime_ns
+    out = run_stage("pipeline", cfg)
+    assert (tmp / "parser.pt").stat().st_mtime_ns == stamp  # skip_if_checkpoint: no retraining
+    assert "reusing" in capsys.readouterr().out
+    plan = out["eval"]["reports"]["parser"]["overall"]["plan"]
+    assert 0.0 <= plan <= 1.0
+    report = (tmp / "runs" / "tiny-plan" / "report.md").read_text()
+    assert "planner's greedy episode" in report and "Plan skipped" not in report
+
+
+def test_eval_stage_missing_checkpoint_is_a_config_error(tmp_path):
+    missing = tmp_path / "nope.pt"
+    with pytest.raises(ConfigError, match=str(missing)):
+        run_stage("eval", {"checkpoint": str(missing), "run": {"root": str(tmp_path)}})
+    assert not (tmp_path / "eval").exists()
+
+
+def test_eval_stage_missing_split_is_a_config_error(piped, tmp_path):
+    tmp, _ = piped
+    missing = tmp_path / "test.jsonl"
+    with pytest.raises(ConfigError, match=f"split {missing}"):
+        run_stage("eval", {"checkpoint": str(tmp / "parser.pt"), "split": str(missing),
+                           "run": {"root": str(tmp_path)}})
+
+
+def test_pipeline_checks_every_group_before_running(tmp_path):
+    cfg = pipeline_cfg(tmp_path, tmp_path / "planner.pt")
+    cfg["report"]["trakcs"] = 3
+    with pytest.raises(ConfigError, match="report"):
+        run_stage("pipeline", cfg)
+    assert not (tmp_path / "data").exists()  # nothing ran
