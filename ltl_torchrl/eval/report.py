@@ -30,7 +30,7 @@ from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.envs.render import render_rgb
 from ltl_torchrl.eval.planner import read_scalars
 from ltl_torchrl.ltl import ACTIONS, accepts, ground, parse
-from ltl_torchrl.trainer.common import REPO_ROOT, require_file, run_dir, setup
+from ltl_torchrl.trainer.common import repo_path, require_file, run_dir, setup
 
 CELL = 32  # render_rgb pixels per cell
 
@@ -50,11 +50,6 @@ class Config:
     seed: int = 0
     threads: int = 1
     run: RunConfig = field(default_factory=RunConfig)
-
-
-def path(p: str) -> Path:
-    q = Path(p).expanduser()
-    return q if q.is_absolute() else REPO_ROOT / q
 
 
 def _plt():
@@ -189,7 +184,7 @@ def tracks(result: dict, out: Path, k: int) -> tuple[list[tuple[Path, str]], str
 
 def run(cfg: Config) -> dict:
     """Write ``report.md`` and its PNGs; returns their paths."""
-    out = run_dir(path(cfg.run.root), cfg.run.name)
+    out = run_dir(repo_path(cfg.run.root), cfg.run.name)
     result = json.loads(require_file(out / "eval.json", "eval result (run the eval stage)")
                         .read_text())
     setup(cfg.seed, cfg.threads)
@@ -198,11 +193,11 @@ def run(cfg: Config) -> dict:
              f"({result['n_commands']} commands; percent).", "",
              result.get("table_classes", result["table"]), "",
              result["note"], ""]
-    curve = plot_parser_curve(path(cfg.parser_run), out / "parser_curve.png")
+    curve = plot_parser_curve(repo_path(cfg.parser_run), out / "parser_curve.png")
     lines += ["## Parser learning curve", ""]
     lines += ([f"![parser learning curve]({curve.name})", "",
-               f"From the CSV scalars of `{path(cfg.parser_run)}`.", ""] if curve else
-              [f"No CSV scalars under `{path(cfg.parser_run)}/csv` (the checkpoint was "
+               f"From the CSV scalars of `{repo_path(cfg.parser_run)}`.", ""] if curve else
+              [f"No CSV scalars under `{repo_path(cfg.parser_run)}/csv` (the checkpoint was "
                "reused without its run directory): no curve.", ""])
     panels, note = tracks(result, out, cfg.tracks)
     lines += ["## Execution tracks (cf. the paper's Figure 2)", "", note, ""]

@@ -11,13 +11,12 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from ltl_torchrl.data import load_commands
 from ltl_torchrl.eval.metrics import format_table
 from ltl_torchrl.eval.parser import evaluate
 from ltl_torchrl.models import load_parser, load_planner
-from ltl_torchrl.trainer.common import REPO_ROOT, require_file, run_dir, save_config, setup
+from ltl_torchrl.trainer.common import repo_path, require_file, run_dir, save_config, setup
 
 
 @dataclass
@@ -42,21 +41,16 @@ class Config:
     run: RunConfig = field(default_factory=RunConfig)
 
 
-def path(p: str) -> Path:
-    q = Path(p).expanduser()
-    return q if q.is_absolute() else REPO_ROOT / q
-
-
 def run(cfg: Config) -> dict:
     """Evaluate; returns ``{"reports": {row: report}, "table", "note", "dir", ...}``."""
-    checkpoint = require_file(path(cfg.checkpoint), "parser checkpoint")
-    split = require_file(path(cfg.split), "split")
+    checkpoint = require_file(repo_path(cfg.checkpoint), "parser checkpoint")
+    split = require_file(repo_path(cfg.split), "split")
     setup(cfg.seed, cfg.threads)
-    out = run_dir(path(cfg.run.root), cfg.run.name)
+    out = run_dir(repo_path(cfg.run.root), cfg.run.name)
     save_config(cfg, out)
     commands = load_commands(split, require_formula=True)
     parser = load_parser(checkpoint)
-    planner_file = path(cfg.planner) if cfg.planner else None
+    planner_file = repo_path(cfg.planner) if cfg.planner else None
     if planner_file is not None and planner_file.is_file():
         planner, note = load_planner(planner_file), f"Plan with the planner {planner_file}."
     else:

@@ -38,6 +38,12 @@ def validate(cfg: DictConfig | dict, schema: type[T], where: str) -> T:
         raise ConfigError(f"invalid {where} config{f' at {key!r}' if key else ''}: {msg}") from None
 
 
+def repo_path(p: str | Path) -> Path:
+    """``p`` as an absolute path; relative paths are taken from the repo root."""
+    q = Path(p).expanduser()
+    return q if q.is_absolute() else REPO_ROOT / q
+
+
 def require_file(path: str | Path, what: str) -> Path:
     """An input file that must exist before a stage starts (checkpoints, dataset splits)."""
     p = Path(path).expanduser().absolute()

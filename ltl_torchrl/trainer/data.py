@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ltl_torchrl.data import dataset_stats, generate, load_commands, stats_table
 from ltl_torchrl.data.io import SPLITS
-from ltl_torchrl.trainer.common import REPO_ROOT, setup
+from ltl_torchrl.trainer.common import repo_path, setup
 
 
 @dataclass
@@ -27,7 +27,7 @@ class Config:
 def run(cfg: Config) -> Path:
     """Generate (or reuse) the dataset; returns its directory."""
     setup(cfg.seed, cfg.threads)
-    out = Path(cfg.out) if Path(cfg.out).is_absolute() else REPO_ROOT / cfg.out
+    out = repo_path(cfg.out)
     if not cfg.overwrite and all((out / f"{s}.jsonl").is_file() for s in SPLITS):
         stats = dataset_stats({s: load_commands(out / f"{s}.jsonl") for s in SPLITS})
         print(f"[data] reusing {out} (overwrite=true regenerates it)")
