@@ -8,8 +8,9 @@
 
 A parser checkpoint is decoded with masked beam search (``--decode``, ``--beam``) and scored
 by Exec / Seq / Exact (+ Plan with ``--planner``); ``--random`` scores uniformly drawn valid
-formulas (the Random baseline), ``--truth`` the true formulas (Plan's ceiling for a planner); a seq2seq checkpoint (the end-to-end baseline) is run
-greedily on every demo map and scored by Plan. Errors print one line and exit 2.
+formulas (the Random baseline), ``--truth`` the true formulas (Plan's ceiling for a planner);
+a seq2seq checkpoint (the end-to-end baseline) is run greedily on every demo map and scored by
+Plan. Errors print one line and exit 2.
 """
 
 from __future__ import annotations

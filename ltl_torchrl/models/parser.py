@@ -34,7 +34,7 @@ from ltl_torchrl.envs.formula_mask import FormulaMask, FreeMask
 from ltl_torchrl.ltl import Formalism, Formula, Vocabulary
 from ltl_torchrl.models.decoder import AttnDecoder, Decoded
 from ltl_torchrl.models.encoder import Encoded, Encoder
-from ltl_torchrl.models.vocab import WordVocab, glove_vectors
+from ltl_torchrl.models.vocab import WordVocab, init_glove
 
 KIND = "parser"
 
@@ -76,13 +76,7 @@ class Parser(nn.Module):
 
     def init_embeddings(self) -> str:
         """GloVe rows for the known words when enabled and installed; returns a log line."""
-        if not self.config.glove:
-            return "GloVe disabled (model.glove=false): word embeddings randomly initialised"
-        vectors, message = glove_vectors(self.words, self.config.emb_dim)
-        if vectors is not None:
-            with torch.no_grad():
-                self.encoder.embed.weight.copy_(vectors)
-        return message
+        return init_glove(self.encoder.embed, self.words, self.config.glove)
 
     @property
     def device(self) -> torch.device:

@@ -29,7 +29,7 @@ from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.ltl.symbols import ACTIONS, PROPOSITIONS
 from ltl_torchrl.models.encoder import Encoder
 from ltl_torchrl.models.planner import flatten_observation
-from ltl_torchrl.models.vocab import WordVocab, glove_vectors
+from ltl_torchrl.models.vocab import WordVocab, init_glove
 
 KIND = "seq2seq"
 STOP = len(ACTIONS)  # output 5
@@ -66,13 +66,8 @@ class Seq2SeqAgent(nn.Module):
         self.head = nn.Linear(cfg.hidden, STOP + 1)
 
     def init_embeddings(self) -> str:
-        if not self.config.glove:
-            return "GloVe disabled: word embeddings randomly initialised"
-        vectors, message = glove_vectors(self.words, self.config.emb_dim)
-        if vectors is not None:
-            with torch.no_grad():
-                self.encoder.embed.weight.copy_(vectors)
-        return message
+        """GloVe rows for the known words when enabled and installed; returns a log line."""
+        return init_glove(self.encoder.embed, self.words, self.config.glove)
 
     @property
     def device(self) -> torch.device:

@@ -124,3 +124,14 @@ def glove_vectors(vocab: WordVocab, dim: int = 50) -> tuple[torch.Tensor | None,
             found += 1
     out[PAD] = 0.0
     return out, f"GloVe 6B-50d: {found} of {len(vocab) - len(SPECIALS)} words initialised"
+
+
+def init_glove(embedding: torch.nn.Embedding, vocab: WordVocab, enabled: bool = True) -> str:
+    """Copy GloVe rows into ``embedding`` when ``enabled`` and installed; returns the log line."""
+    if not enabled:
+        return "GloVe disabled (glove=false): word embeddings randomly initialised"
+    vectors, message = glove_vectors(vocab, embedding.embedding_dim)
+    if vectors is not None:
+        with torch.no_grad():
+            embedding.weight.copy_(vectors)
+    return message

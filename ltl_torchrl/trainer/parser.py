@@ -20,7 +20,6 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import torch
 from omegaconf import OmegaConf
@@ -39,8 +38,8 @@ from ltl_torchrl.models import Parser, ParserConfig, WordVocab
 from ltl_torchrl.models.seq2seq import Seq2SeqAgent, Seq2SeqConfig
 from ltl_torchrl.trainer.checkpoint import load_checkpoint, save_checkpoint
 from ltl_torchrl.trainer.common import (
-    REPO_ROOT,
     ConfigError,
+    repo_path,
     require_file,
     run_dir,
     save_config,
@@ -90,13 +89,8 @@ class Config:
     logger: LoggerConfig = field(default_factory=LoggerConfig)
 
 
-def _path(p: str) -> Path:
-    q = Path(p).expanduser()
-    return q if q.is_absolute() else REPO_ROOT / q
-
-
 def _splits(cfg: Config, need_formula: bool) -> tuple[list[Command], list[Command]]:
-    d = _path(cfg.data.dir)
+    d = repo_path(cfg.data.dir)
     train, val = (load_commands(require_file(d / f"{s}.jsonl", f"{s} split"), need_formula)
                   for s in ("train", "val"))
     return train, val
@@ -106,7 +100,7 @@ class _Run:
     """Run directory, loggers, resume state and the time budget of one training run."""
 
     def __init__(self, cfg: Config):
-        self.cfg, self.dir = cfg, run_dir(_path(cfg.run.root), cfg.run.name)
+        self.cfg, self.dir = cfg, run_dir(repo_path(cfg.run.root), cfg.run.name)
         save_config(cfg, self.dir)
         self.last = self.dir / "checkpoint.pt"
         self.logger = make_loggers(cfg.logger, self.dir, cfg.run.name)
@@ -170,7 +164,7 @@ def _fit(cfg: Config, model, loss_fn: Callable, data: TensorDict,
         improved = best is None or score > tuple(best)
         if improved:
             best = score
-            save_checkpoint(_path(cfg.run.export),
+            save_checkpoint(repo_path(cfg.run.export),
                             model.payload(epoch=epoch + 1, val=metrics, method=cfg.method))
         row = {**{f"train/{k}": v for k, v in sums.items()},
                **{f"val/{k}": v for k, v in metrics.items()}, "time/epoch_s": time.monotonic() - t0}
@@ -184,7 +178,7 @@ def _fit(cfg: Config, model, loss_fn: Callable, data: TensorDict,
             print(f"stopping: run.max_minutes={cfg.run.max_minutes} reached")
             break
     run.logger.close()
-    return {"best": best, "history": history, "checkpoint": str(_path(cfg.run.export)),
+    return {"best": best, "history": history, "checkpoint": str(repo_path(cfg.run.export)),
             "run_dir": str(run.dir)}
 
 
