@@ -24,7 +24,8 @@ SUBCOMMANDS = {
 
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    ap = argparse.ArgumentParser(prog="python -m ltl_torchrl.eval", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m ltl_torchrl.eval",
+                                 description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="command", required=True, metavar="SUBCOMMAND")
     mains = {}
     for name, (module_name, help_text, *fns) in SUBCOMMANDS.items():

@@ -14,10 +14,11 @@ import sys
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from ltl_torchrl.trainer.checkpoint import CheckpointError
 from ltl_torchrl.trainer.common import CONFIG_DIR, ConfigError
 from ltl_torchrl.trainer.stages import STAGES, run_stage
 
-USER_ERRORS = (ConfigError, ValueError, FileNotFoundError, KeyError)
+USER_ERRORS = (ConfigError, CheckpointError, ValueError, FileNotFoundError, KeyError)
 
 __all__ = ["STAGES", "main", "run_stage"]
 

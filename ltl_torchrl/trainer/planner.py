@@ -36,6 +36,7 @@ from omegaconf import OmegaConf
 from tensordict import TensorDict, TensorDictBase
 
 from ltl_torchrl.collectors.factory import CollectorConfig, make_collector
+from ltl_torchrl.envs.maps import Map
 from ltl_torchrl.losses.a2c import LOSS_KEYS, A2CConfig, PlannerA2C
 from ltl_torchrl.models.planner import CompositionalPlanner, PlannerConfig
 from ltl_torchrl.trainer.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
@@ -254,8 +255,6 @@ def heldout_items(cfg: Config, directory: Path) -> list[EvalItem]:
            "general_max_size": cfg.env.general_max_size, "horizon": cfg.env.horizon}
     path, meta = directory / "heldout.jsonl", directory / "heldout.meta.json"
     if path.is_file() and meta.is_file() and json.loads(meta.read_text()) == key:
-        from ltl_torchrl.envs.maps import Map
-
         items = []
         for line in path.read_text().splitlines():
             d = json.loads(line)
