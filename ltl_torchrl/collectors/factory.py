@@ -86,8 +86,8 @@ def make_collector(
             **common,
         )
     try:
-        from torchrl.collectors.distributed import RayCollector
         import ray  # noqa: F401
+        from torchrl.collectors.distributed import RayCollector
     except ImportError as err:
         raise ImportError(
             "collector.kind=ray needs the 'ray' extra: pip install -e '.[ray]'"

@@ -15,7 +15,7 @@ episode wherever ``is_init`` is set), one A2C step is:
    ended at ``t``, so ``V_{t+1}`` is read from ``state_value[:, t + 1]``; only the last column
    and the episode ends are run again (on the stored ``"next"`` entries).
    (TorchRL's GAE would otherwise re-run a recurrent critic over the batch without resetting at
-   episode boundaries, or crash: see ``/work/shared/notes/torchrl-0.14.md``.)
+   episode boundaries, or crash: a known TorchRL 0.14 pitfall.)
 
 2. **Generalised advantage estimation**, TorchRL's :class:`~torchrl.objectives.value.GAE` with
    ``skip_existing=True`` so it keeps the values of step 1 (``d_t`` = episode ended at ``t``; in

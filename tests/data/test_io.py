@@ -72,7 +72,9 @@ def test_round_trip(tmp_path):
             Demo(
                 map=Map(agent=(3, 3), facing="down", objects={"apple": (1, 3), "tree": (5, 5)}),
                 actions=("up", "use"),
-                trace=(("closer_apple", "closer_tree"), ("closer_apple",), ("apple", "closer_apple")),
+                trace=(
+                    ("closer_apple", "closer_tree"), ("closer_apple",), ("apple", "closer_apple")
+                ),
             ),
         ),
     )
@@ -171,7 +173,8 @@ def test_file_without_formulas_loads_and_replays_missing_traces(tmp_path):
     a, b = load_commands(path)
     assert a.formula is None and a.cls is None and a.parsed is None
     assert (a.id, b.id) == ("weak.jsonl:1", "weak.jsonl:2")
-    assert a.demos[0].trace == (("closer_apple", "closer_tree"), ("closer_apple",), ("apple", "closer_apple"))
+    start = ("closer_apple", "closer_tree")
+    assert a.demos[0].trace == (start, ("closer_apple",), ("apple", "closer_apple"))
     with pytest.raises(DatasetError, match="weak.jsonl:1: formula: missing"):
         load_commands(path, require_formula=True)
     with pytest.raises(DatasetError, match=r"demos\[0\].trace: missing"):

@@ -5,8 +5,8 @@ import sys
 
 import pytest
 
-from ltl_torchrl.trainer.stages import run_stage
 from ltl_torchrl.trainer.common import ConfigError
+from ltl_torchrl.trainer.stages import run_stage
 
 
 @pytest.mark.parametrize(

@@ -8,8 +8,8 @@ from PIL import Image
 
 from ltl_torchrl.models import CompositionalPlanner
 from ltl_torchrl.models.planner import PlannerConfig, save_planner
-from ltl_torchrl.trainer.stages import run_stage
 from ltl_torchrl.trainer.common import ConfigError
+from ltl_torchrl.trainer.stages import run_stage
 
 TINY = dict(emb_dim=16, enc_hidden=32, dec_hidden=64, dec_emb=16, attn_dim=32, glove=False,
             dropout=0.0)
