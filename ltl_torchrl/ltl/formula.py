@@ -248,21 +248,21 @@ TRUE = Formula(TRUE_TOKEN)
 FALSE = Formula(FALSE_TOKEN)
 
 
-def conj(*fs: Formula) -> Formula:
-    """Left-nested ``f0 & f1 & ...``; ``TRUE`` when empty."""
+def _fold(op: str, unit: Formula, fs: tuple[Formula, ...]) -> Formula:
+    """Left-nested ``f0 op f1 op ...``; ``unit`` when empty."""
     if not fs:
-        return TRUE
+        return unit
     out = fs[0]
     for f in fs[1:]:
-        out = Formula("&", (out, f))
+        out = Formula(op, (out, f))
     return out
+
+
+def conj(*fs: Formula) -> Formula:
+    """Left-nested ``f0 & f1 & ...``; ``TRUE`` when empty."""
+    return _fold("&", TRUE, fs)
 
 
 def disj(*fs: Formula) -> Formula:
     """Left-nested ``f0 | f1 | ...``; ``FALSE`` when empty."""
-    if not fs:
-        return FALSE
-    out = fs[0]
-    for f in fs[1:]:
-        out = Formula("|", (out, f))
-    return out
+    return _fold("|", FALSE, fs)

@@ -20,9 +20,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import torch
 from tensordict.nn import InteractionType, TensorDictModule
@@ -34,7 +33,7 @@ from ltl_torchrl.envs.formula_mask import FormulaMask, FreeMask
 from ltl_torchrl.ltl import Formalism, Formula, Vocabulary
 from ltl_torchrl.models.decoder import AttnDecoder, Decoded
 from ltl_torchrl.models.encoder import Encoded, Encoder
-from ltl_torchrl.models.vocab import WordVocab, init_glove
+from ltl_torchrl.models.vocab import WordModelCheckpoint, WordVocab, init_glove
 
 KIND = "parser"
 
@@ -58,8 +57,11 @@ class ParserConfig:
     next: bool = False
 
 
-class Parser(nn.Module):
+class Parser(WordModelCheckpoint, nn.Module):
     """Encoder + formula decoder (+ generator). See the module docstring."""
+
+    KIND = KIND
+    CONFIG = ParserConfig
 
     def __init__(self, words: WordVocab, config: ParserConfig | None = None):
         super().__init__()
@@ -149,20 +151,6 @@ class Parser(nn.Module):
             self.train(was)
         return out
 
-    # ---- checkpoints ------------------------------------------------------------------
-    def payload(self, **extra: Any) -> dict[str, Any]:
-        """``{"kind": "parser", "config", "words", "state_dict", **extra}`` (for torch.save)."""
-        return {"kind": KIND, "config": dataclasses.asdict(self.config),
-                "words": self.words.state_dict(), "state_dict": self.state_dict(), **extra}
-
-    @classmethod
-    def from_payload(cls, payload: Mapping[str, Any]) -> Parser:
-        if payload.get("kind") != KIND:
-            raise ValueError(f"not a parser checkpoint (kind={payload.get('kind')!r})")
-        parser = cls(WordVocab.from_state_dict(payload["words"]),
-                     ParserConfig(**payload["config"]))
-        parser.load_state_dict(payload["state_dict"])
-        return parser
 
 
 def load_parser(path: str | Path, map_location: str | torch.device = "cpu") -> Parser:

@@ -29,7 +29,7 @@ from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.ltl.symbols import ACTIONS, PROPOSITIONS
 from ltl_torchrl.models.encoder import Encoder
 from ltl_torchrl.models.planner import flatten_observation
-from ltl_torchrl.models.vocab import WordVocab, init_glove
+from ltl_torchrl.models.vocab import WordModelCheckpoint, WordVocab, init_glove
 
 KIND = "seq2seq"
 STOP = len(ACTIONS)  # output 5
@@ -49,8 +49,11 @@ class Seq2SeqConfig:
     glove: bool = True
 
 
-class Seq2SeqAgent(nn.Module):
+class Seq2SeqAgent(WordModelCheckpoint, nn.Module):
     """Sentence -> actions, conditioned on the observation at every step."""
+
+    KIND = KIND
+    CONFIG = Seq2SeqConfig
 
     def __init__(self, words: WordVocab, config: Seq2SeqConfig | None = None):
         super().__init__()
@@ -140,15 +143,6 @@ class Seq2SeqAgent(nn.Module):
                    for step in P[i][: len(actions[i]) + 1]] for i in range(n)]
         return {"actions": actions, "traces": traces}
 
-    def payload(self, **extra: Any) -> dict[str, Any]:
-        return {"kind": KIND, "config": dataclasses.asdict(self.config),
-                "words": self.words.state_dict(), "state_dict": self.state_dict(), **extra}
-
     @classmethod
     def from_payload(cls, payload: Mapping[str, Any]) -> Seq2SeqAgent:
-        if payload.get("kind") != KIND:
-            raise ValueError(f"not a seq2seq checkpoint (kind={payload.get('kind')!r})")
-        agent = cls(WordVocab.from_state_dict(payload["words"]),
-                    Seq2SeqConfig(**payload["config"]))
-        agent.load_state_dict(payload["state_dict"])
-        return agent.eval()
+        return super().from_payload(payload).eval()
