@@ -4,7 +4,7 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 
-.PHONY: install test run bench lint clean
+.PHONY: install test run reproduce bench lint clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -22,6 +22,16 @@ test: $(STAMP)
 # The pipeline (configs/pipeline.yaml): data -> parser -> eval -> report (runs/pipeline/report.md).
 run: $(STAMP)
 	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.trainer
+
+# From scratch, planner included: the A2C planner (~45 min), then the pipeline against it
+# (dataset, IML + generator, eval, report). Everything goes to runs/reproduce*.
+reproduce: $(STAMP)
+	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.trainer --config-name planner \
+		run.name=reproduce-planner run.export=runs/reproduce/planner.pt
+	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.trainer name=reproduce \
+		parser.weak.planner=runs/reproduce/planner.pt eval.planner=runs/reproduce/planner.pt \
+		parser.run.name=reproduce-parser parser.run.export=runs/reproduce/parser-iml-gen.pt \
+		parser.run.max_minutes=25
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do OMP_NUM_THREADS=1 $(BIN)/python $$b || exit 1; done

@@ -5,7 +5,7 @@ defaults:
   - _self_
 
 stage: parser
-method: supervised          # supervised | seq2seq   (reinforce | iml: next step)
+method: supervised          # supervised | seq2seq (weak supervision: configs/parser_weak.yaml)
 seed: 0
 threads: 1                  # torch threads (2-core machines: 1)
 

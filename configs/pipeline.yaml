@@ -16,11 +16,15 @@ data:                   # ltl_torchrl/trainer/data.py: Config
   seed: 0
 
 parser:                 # ltl_torchrl/trainer/parser.py: Config (+ skip_if_checkpoint)
-  method: supervised    # weak supervision (reinforce | iml) lands later
-  # 40 supervised epochs take 15-30 min on a busy 2-core machine (over the 20-min budget), so
-  # by default the committed checkpoints/parser-<method>.pt is reused; set false to train it
-  # (resumes runs/parser-<method>), e.g. parser.skip_if_checkpoint=false parser.optim.epochs=15
-  skip_if_checkpoint: true   # run.name / run.export default to parser-<method>(.pt)
+  method: iml           # IML + generator from demonstrations only (configs/parser_weak.yaml)
+  model: {enc_hidden: 64, dec_hidden: 128, attn_dim: 64, generator: true}
+  optim: {lr: 2.0e-3, batch_size: 16, epochs: 30}
+  weak: {planner: checkpoints/planner.pt}
+  run:
+    name: pipeline-parser       # runs/pipeline-parser: resumable checkpoint + logs
+    export: runs/pipeline/parser-iml-gen.pt   # checkpoints/ keeps the committed models
+    max_minutes: 9              # + setup, data, eval, report: within 20 minutes on 2 cores
+  skip_if_checkpoint: false     # true: reuse run.export when it exists
 
 eval:                   # ltl_torchrl/eval/stage.py: Config
   planner: checkpoints/planner.pt   # Plan is skipped (noted) when missing

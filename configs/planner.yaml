@@ -22,6 +22,10 @@ env:
   feasible_maps: 2
   max_formulas: 8192
   horizon: 20
+  shaping: 0.0  # potential-based reward shaping coefficient (0: off; docs/planner.md)
+  shaping_world: true  # the potential also counts the distance to the next subgoal's object
+  shaping_form: linear  # linear (-c * to-go) or value (c * gamma ** to-go)
+  shaping_gamma: null  # discount of the shaping; null: loss.gamma
 
 model:
   obs_hidden: 64
@@ -44,6 +48,8 @@ loss:
   loss_critic_type: l2
   normalize_advantage: true
   bptt: false  # gradients stop at the stored recurrent state, as the released code
+  kind: ppo  # ppo (ClipPPOLoss, session 2) or a2c (TorchRL A2CLoss: checkpoints/planner.pt)
+  clip_epsilon: 0.2  # kind=ppo only
 
 optim:
   name: adam  # released: rmsprop
@@ -57,6 +63,7 @@ train:
   total_frames: 5000000
   max_minutes: 42  # wall-clock budget of the training loop (resumes count)
   minibatches: 16  # 16 updates of 128 frames per 2048-frame batch (released: 1 update)
+  epochs: 2  # passes over each batch (checkpoints/planner.pt: 1)
   entropy_coeff_final: 0.01
 
 eval:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import random
 import warnings
+from collections import deque
 from collections.abc import Callable, Sequence
 
 import torch
@@ -14,7 +15,7 @@ from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.craft import CraftEnv, _rows
 from ltl_torchrl.envs.maps import Map
 from ltl_torchrl.ltl import DFA, Formula, ground
-from ltl_torchrl.ltl.symbols import BASE_ATOMS, LANDMARKS
+from ltl_torchrl.ltl.symbols import BASE_ATOMS, ITEMS, LANDMARKS
 
 FormulaSampler = Callable[[random.Random], Formula]
 
@@ -52,6 +53,22 @@ class CraftTaskEnv(CraftEnv):
             attempt tries 8 maps). Default 20.
         formula_patience (int, optional): attempts before a drawn formula is redrawn too
             (default 2; a formula like ``G apple`` is dead at step 0 on every map).
+        shaping (float, optional): coefficient ``c`` of potential-based reward shaping (default
+            0: off). The reward becomes ``r + γ Φ(s') - Φ(s)`` with ``Φ(s') = 0`` at episode ends
+            (Ng et al. 1999: the optimal policies do not change; every episode's discounted
+            return moves by the constant ``-Φ(s_0)``) and ``Φ`` of :func:`task_potential`:
+            ``-c`` times the number of subgoal steps left in the task's automaton plus the
+            normalised distance to the nearest object of the next subgoal. The unshaped
+            reward is then also written as ``task_reward``.
+        shaping_gamma (float, optional): the ``γ`` of the shaping (the learner's discount;
+            default 0.9).
+        shaping_world (bool, optional): include the distance-to-object term of ``Φ`` (default
+            ``True``; ``False``: the automaton term only).
+        shaping_form (str, optional): ``"linear"`` (default): ``Φ = -c · task_potential``;
+            ``"value"``: ``Φ = c · γ ** (SUBGOAL_STEPS · task_potential)``, an estimate of the
+            optimal value ``γ ** (steps to go)``; a step along a shortest abstract path then
+            earns about 0 and every other step less (no reward for idling, unlike ``linear``,
+            whose ``(1 - γ) c · task_potential`` per idle step is paid back only at the end).
         max_formulas (int, optional): bound on the formula registry (default 8192; ``None``:
             unbounded). Each distinct formula keeps its DFA and table rows for the life of the
             env (ids must stay valid for data in flight), so once a sampler has produced
@@ -107,6 +124,10 @@ class CraftTaskEnv(CraftEnv):
         max_redraws: int = 20,
         formula_patience: int = 2,
         max_formulas: int | None = 8192,
+        shaping: float = 0.0,
+        shaping_gamma: float = 0.9,
+        shaping_world: bool = True,
+        shaping_form: str = "linear",
         **kwargs,
     ):
         if isinstance(formulas, Formula):
@@ -124,8 +145,14 @@ class CraftTaskEnv(CraftEnv):
         self._ids: dict[Formula, int] = {}
         self._startable: list[bool] = []  # per formula id: see _can_start_undecided
         self._redraw_warned = False
+        self.shaping = float(shaping)
+        self.shaping_gamma = float(shaping_gamma)
+        self.shaping_world = bool(shaping_world)
+        if shaping_form not in ("linear", "value"):
+            raise ValueError(f"shaping_form must be 'linear' or 'value', got {shaping_form!r}")
+        self.shaping_form = shaping_form
         super().__init__(**kwargs)
-        self._table = _TransitionTable(self._world_device)
+        self._table = _TransitionTable(self._world_device, potentials=self.shaping != 0)
         self._required = torch.zeros(64, W.N_OBJECTS, dtype=torch.bool, device=self._world_device)
         for f in self._choices or ():
             self.register(f)
@@ -142,6 +169,10 @@ class CraftTaskEnv(CraftEnv):
             spec = Unbounded(shape=B, dtype=torch.int64, device=d)
             self.full_observation_spec[key] = spec
             self.state_spec[key] = spec.clone()
+        if self.shaping:
+            self.full_observation_spec["task_reward"] = Unbounded(
+                shape=(*B, 1), dtype=torch.float32, device=d
+            )
 
     def _set_seed(self, seed: int | None) -> None:
         super()._set_seed(seed)
@@ -215,19 +246,36 @@ class CraftTaskEnv(CraftEnv):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         n, nb = tensordict.batch_size.numel(), tensordict.batch_dims
-        world, obs = W.step(self.world_from_tensordict(tensordict), self._action_rows(tensordict))
+        prev_world = self.world_from_tensordict(tensordict)
+        world, obs = W.step(prev_world, self._action_rows(tensordict))
         formula_id = _rows(tensordict.get("formula_id"), n, nb)
-        state = self._table.step(
-            _rows(tensordict.get("dfa_state"), n, nb),
-            self._table.letters(formula_id, obs.propositions),
-        )
+        prev_state = _rows(tensordict.get("dfa_state"), n, nb)
+        state = self._table.step(prev_state, self._table.letters(formula_id, obs.propositions))
         success = self._table.accepting[state]
         timeout = world.steps >= self.horizon
         failure = ~success & (self._table.dead[state] | timeout)
         reward = success.to(torch.float32) - failure.to(torch.float32)
-        entries = self._step_entries(reward, success | failure, timeout & failure)
+        done = success | failure
+        entries = self._step_entries(reward, done, timeout & failure)
         entries.update(formula_id=formula_id, dfa_state=state)
+        if self.shaping:
+            before = self.potential(prev_state, prev_world)
+            after = torch.where(done, 0.0, self.potential(state, world))
+            entries["task_reward"] = reward[:, None]
+            entries["reward"] = (reward + self.shaping_gamma * after - before)[:, None]
         return self._to_tensordict(world, obs, tensordict.batch_size, entries)
+
+    def potential(self, dfa_state: torch.Tensor, world: W.World) -> torch.Tensor:
+        """The shaping potential ``Φ [n]`` float32 of rows in DFA states ``dfa_state [n]``
+        and worlds ``world`` (needs ``shaping != 0``; ``shaping_form`` in the class doc)."""
+        t = self._table
+        held = (world.inventory > 0).to(torch.int64) @ _HELD_BITS.to(world.inventory.device)
+        steps = t.subgoals[dfa_state, held]
+        targets = t.targets[dfa_state, held] if self.shaping_world else None
+        togo = task_potential(steps, targets, world.distance)
+        if self.shaping_form == "value":
+            return self.shaping * self.shaping_gamma ** (SUBGOAL_STEPS * togo)
+        return -self.shaping * togo
 
     def _reset(
         self,
@@ -260,9 +308,10 @@ class CraftTaskEnv(CraftEnv):
         else:
             world, obs, formula_id, state = self._sample_starts(formula_id, draw)
 
-        out = self._merge_rows(
-            tensordict, batch, rows, world, obs, {"formula_id": formula_id, "dfa_state": state}
-        )
+        extra = {"formula_id": formula_id, "dfa_state": state}
+        if self.shaping:
+            extra["task_reward"] = torch.zeros(state.shape[0], 1, device=state.device)
+        out = self._merge_rows(tensordict, batch, rows, world, obs, extra)
         return self._set_not_done(out)
 
     # ----------------------------------------------------------------------------------------
@@ -331,6 +380,120 @@ def _per_reset_row(values: Sequence, n: int, rows: torch.Tensor | None, what: st
     return list(values)
 
 
+_HELD_BITS = torch.tensor([1 << i for i in range(len(ITEMS))], dtype=torch.int64)
+#: Craft actions per unit of :func:`task_potential` in ``shaping_form="value"`` (a subgoal
+#: ~ width + height = 14 cells away counts as 14 actions).
+SUBGOAL_STEPS = float(W.ABSENT_DISTANCE)
+#: Subgoal steps given to (DFA state, held items) pairs the abstract search did not reach.
+UNREACHED_SUBGOALS = 4
+
+
+def task_potential(steps: torch.Tensor, targets: torch.Tensor | None,
+                   distance: torch.Tensor) -> torch.Tensor:
+    """``steps - 1 + min_{x in targets} distance_x / (width + height)`` (``[n]`` float32), the
+    distance-to-go of a task: ``steps [n]`` abstract steps left (:func:`subgoal_distances`),
+    ``targets [n, 6]`` bool the objects a first step of a shortest abstract path makes true
+    (``BASE_ATOMS`` order), ``distance [n, 6]`` the world's Manhattan distances to them. No
+    target (or ``targets=None``: the automaton term only) adds 0 to ``steps - 1``; ``steps = 0``
+    (already accepting) gives 0."""
+    steps = steps.to(torch.float32)
+    value = (steps - 1).clamp(min=0)
+    if targets is not None:
+        big = float(W.ABSENT_DISTANCE)
+        near = torch.where(targets, distance.to(torch.float32).clamp(max=big), big)
+        frac = torch.where(targets.any(1), near.amin(1) / big, 0.0)
+        value = value + torch.where(steps > 0, frac, 0.0)
+    return value
+
+
+_ITEM_BIT = {a: 1 << i for i, a in enumerate(ITEMS)}
+_LANDMARK_SET = frozenset(LANDMARKS)
+_BASE_INDEX = {a: i for i, a in enumerate(BASE_ATOMS)}
+
+
+def _abstract_moves(dfa: DFA, state: int, held: int) -> list[tuple[int, int, int]]:
+    """One abstract Craft step from DFA ``state`` with items ``held`` (bit mask, ``ITEMS``
+    order): ``(next state, next held, target bits)`` per distinct behaviour of the state's
+    decision diagram. Held items stay true (nothing is ever dropped), at most one new item is
+    picked up and at most one landmark is next to the robot per step, ``closer_*`` atoms are
+    free, other names false. ``target bits`` (``BASE_ATOMS`` order) are the new item and the
+    landmark the step makes true."""
+    out = []
+    stack = [(dfa.tree(state), 0, None)]
+    while stack:
+        node, new, landmark = stack.pop()
+        if not isinstance(node, tuple):
+            target = 0 if not new else 1 << _BASE_INDEX[ITEMS[new.bit_length() - 1]]
+            if landmark is not None:
+                target |= 1 << _BASE_INDEX[landmark]
+            out.append((node, held | new, target))
+            continue
+        name, _, lo, hi = node
+        if name in _ITEM_BIT:
+            bit = _ITEM_BIT[name]
+            if (held | new) & bit:
+                stack.append((hi, new, landmark))
+            else:
+                stack.append((lo, new, landmark))
+                if not new:
+                    stack.append((hi, bit, landmark))
+        elif name in _LANDMARK_SET:
+            if landmark is None:
+                stack += ((lo, new, None), (hi, new, name))
+            else:
+                stack.append((hi if landmark == name else lo, new, landmark))
+        elif name.startswith("closer_"):
+            stack += ((lo, new, landmark), (hi, new, landmark))
+        else:
+            stack.append((lo, new, landmark))
+    return out
+
+
+def subgoal_distances(dfa: DFA) -> dict[tuple[int, int], tuple[int, int]]:
+    """``{(DFA state, held bits): (steps, target bits)}`` over the abstract Craft steps of
+    :func:`_abstract_moves` reachable from the initial state with nothing held: the fewest
+    steps to an accepting state (``0`` there; pairs that cannot reach one are left out) and the
+    union of the target bits of the first steps of shortest paths.
+
+    Example: ``F (apple & F orange)`` grounded needs two steps with nothing held (apple, then
+    orange: one new item per step), one once the apple is held.
+    """
+    start = (dfa.initial, 0)
+    order, seen, succ = [start], {start}, {}
+    i = 0
+    while i < len(order):
+        node = order[i]
+        i += 1
+        if dfa.accepting(node[0]):
+            continue
+        succ[node] = moves = _abstract_moves(dfa, *node)
+        for q, h, _ in moves:
+            if (q, h) not in seen:
+                seen.add((q, h))
+                order.append((q, h))
+    preds: dict[tuple[int, int], list[tuple[int, int]]] = {}
+    for node, moves in succ.items():
+        for q, h, _ in moves:
+            preds.setdefault((q, h), []).append(node)
+    steps = {node: 0 for node in order if dfa.accepting(node[0])}
+    queue = deque(steps)
+    while queue:
+        node = queue.popleft()
+        for p in preds.get(node, ()):
+            if p not in steps:
+                steps[p] = steps[node] + 1
+                queue.append(p)
+    out = {}
+    for node, d in steps.items():
+        targets = 0
+        if d:
+            for q, h, t in succ[node]:
+                if steps.get((q, h)) == d - 1:
+                    targets |= t
+        out[node] = (d, targets)
+    return out
+
+
 class _TransitionTable:
     """Flat, lazily filled transition table over every (formula, DFA state) met so far.
 
@@ -338,10 +501,20 @@ class _TransitionTable:
     ``next[row_start[g] : row_start[g] + 2 ** len(dfa.props)]`` (``-1``: not computed yet).
     ``weights[f, p]`` is the letter bit of proposition column ``p`` for formula ``f``. Every
     tensor grows by doubling; entries past the counts are unused.
+
+    With ``potentials``, ``subgoals[g, held] [int64]`` and ``targets[g, held, 6] [bool]`` hold
+    :func:`subgoal_distances` of each global state per held-item mask (``held``: bit ``i`` =
+    ``ITEMS[i]`` held; unreached pairs: :data:`UNREACHED_SUBGOALS` steps, no target).
     """
 
-    def __init__(self, device: torch.device):
+    def __init__(self, device: torch.device, potentials: bool = False):
         self.device = device
+        self.potentials = potentials
+        n_held = 1 << len(ITEMS)
+        self.subgoals = torch.full((64, n_held), UNREACHED_SUBGOALS, dtype=torch.int64,
+                                   device=device)
+        self.targets = torch.zeros(64, n_held, len(BASE_ATOMS), dtype=torch.bool, device=device)
+        self._subgoals: list[dict] = []  # per formula: subgoal_distances
         self.next = torch.full((1 << 12,), -1, dtype=torch.int32, device=device)
         self.size = 0  # used entries of `next`
         self.row_start = torch.zeros(64, dtype=torch.int64, device=device)
@@ -356,6 +529,7 @@ class _TransitionTable:
     def add_formula(self, dfa) -> None:
         f = len(self._dfas)
         self._dfas.append(dfa)
+        self._subgoals.append(subgoal_distances(dfa) if self.potentials else {})
         self.weights = _room(self.weights, f + 1, 0)
         self.initial = _room(self.initial, f + 1, 0)
         for j, col in enumerate(dfa.prop_indices):
@@ -378,6 +552,15 @@ class _TransitionTable:
             self.accepting[g] = dfa.accepting(local)
             self.dead[g] = dfa.dead(local)
             self.size += width
+            if self.potentials:
+                self.subgoals = _room(self.subgoals, g + 1, UNREACHED_SUBGOALS)
+                self.targets = _room(self.targets, g + 1, False)
+                hits = [self._subgoals[f].get((local, held), (UNREACHED_SUBGOALS, 0))
+                        for held in range(self.subgoals.shape[1])]
+                self.subgoals[g] = torch.tensor([d for d, _ in hits])
+                self.targets[g] = torch.tensor(
+                    [[bool(t >> k & 1) for k in range(len(BASE_ATOMS))] for _, t in hits]
+                )
         return g
 
     @property

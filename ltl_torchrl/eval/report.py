@@ -61,36 +61,45 @@ def _plt():
     return plt
 
 
-def plot_parser_curve(run: Path, out: Path) -> Path | None:
-    """Validation Exact / Exec and training losses against epochs; ``None`` without scalars."""
-    curves = {k: read_scalars(run, k) for k in ("val/exact", "val/exec", "val/plan",
-                                                "train/loss_parser", "train/loss_gen",
-                                                "train/loss_nll")}
+def plot_scalars(run: Path, out: Path, left: Sequence[str], right: Sequence[str] = (), *,
+                 left_label: str = "validation accuracy", right_label: str = "training loss",
+                 left_suffix: str = " (greedy)", title: str | None = None) -> Path | None:
+    """The CSV scalars ``left`` (solid, on [0, 1]) and ``right`` (dashed, on a twin axis) of a
+    run directory against epochs (their logged step); ``None`` when none of them was logged."""
+    curves = {k: read_scalars(run, k) for k in (*left, *right)}
     curves = {k: v for k, v in curves.items() if v}
     if not curves:
         return None
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4))
-    for k in ("val/exact", "val/exec", "val/plan"):
+    for k in left:
         if k in curves:
-            ax.plot(*zip(*curves[k], strict=True), "-o", markersize=3, label=f"{k} (greedy)")
+            ax.plot(*zip(*curves[k], strict=True), "-o", markersize=3, label=f"{k}{left_suffix}")
     ax.set_xlabel("epoch")
-    ax.set_ylabel("validation accuracy")
+    ax.set_ylabel(left_label)
     ax.set_ylim(0, 1)
     ax.grid(alpha=0.3)
-    losses = [k for k in curves if k.startswith("train/")]
-    if losses:
+    seconds = [k for k in right if k in curves]
+    if seconds:
         ax2 = ax.twinx()
-        for k in losses:
-            ax2.plot(*zip(*curves[k], strict=True), "--", alpha=0.7, label=k)
-        ax2.set_ylabel("training loss")
+        for i, k in enumerate(seconds, len(left)):  # colours after the left axis's
+            ax2.plot(*zip(*curves[k], strict=True), "--", alpha=0.7, color=f"C{i % 10}",
+                     label=k)
+        ax2.set_ylabel(right_label)
         ax2.legend(loc="center right", fontsize=8)
     ax.legend(loc="upper left", fontsize=8)
-    ax.set_title(f"Parser learning curve: {run.name}")
+    ax.set_title(title or Path(run).name)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def plot_parser_curve(run: Path, out: Path) -> Path | None:
+    """Validation Exact / Exec and training losses against epochs; ``None`` without scalars."""
+    return plot_scalars(run, out, ("val/exact", "val/exec", "val/plan"),
+                        ("train/loss_parser", "train/loss_gen", "train/loss_nll"),
+                        title=f"Parser learning curve: {Path(run).name}")
 
 
 def agent_path(map_: Map, actions: Sequence[int]) -> list[tuple[int, int]]:

@@ -6,7 +6,8 @@ episode wherever ``is_init`` is set), one A2C step is:
 1. **Values from the stored recurrent states** (no gradient). The collector stored, at every step,
    the planner state ``h_t`` that the policy read and the state ``h_{t+1}`` it wrote
    (``("next", "planner_hidden" / "planner_out")``). Running the network *one step* from those
-   gives exactly the values the policy saw::
+   gives exactly the values the policy saw (``V_t`` is taken as is when the collector's
+   policy already wrote ``state_value``: :meth:`PlannerA2C.collector_policy`)::
 
        V_t     = V_θ(o_t,     h_t)          # state_value             [N, T, 1]
        V_{t+1} = V_θ(o_{t+1}, h_{t+1})      # ("next", "state_value") [N, T, 1]
@@ -60,8 +61,9 @@ from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDictBase
+from tensordict.nn import TensorDictSequential
 from torchrl.modules import set_recurrent_mode
-from torchrl.objectives import A2CLoss
+from torchrl.objectives import A2CLoss, ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from ltl_torchrl.models.planner import PlannerActorCritic
@@ -83,6 +85,8 @@ class A2CConfig:
     loss_critic_type: str = "l2"  # "l2" (the released code's squared error), "smooth_l1", "l1"
     normalize_advantage: bool = False
     bptt: bool = True  # unroll the trunk over the batch's T steps (else one step per frame)
+    kind: str = "a2c"  # "a2c": TorchRL A2CLoss; "ppo": ClipPPOLoss (for train.epochs > 1)
+    clip_epsilon: float = 0.2  # PPO ratio clipping (kind=ppo)
 
 
 class PlannerA2C:
@@ -101,6 +105,7 @@ class PlannerA2C:
 
     def __init__(self, actor_critic: PlannerActorCritic, cfg: A2CConfig):
         self.cfg = cfg
+        self.actor_critic = actor_critic
         self.trunk = actor_critic.trunk
         self.critic = actor_critic.get_value_operator()
         self.gae = GAE(
@@ -111,20 +116,37 @@ class PlannerA2C:
             average_gae=cfg.normalize_advantage,
         )
         policy_head, value_head = actor_critic.module[1], actor_critic.module[2]
-        self.loss_module = A2CLoss(
-            policy_head,
-            value_head,
-            entropy_coeff=cfg.entropy_coeff,
-            critic_coeff=cfg.critic_coeff,
-            loss_critic_type=cfg.loss_critic_type,
-        )
+        if cfg.kind not in ("a2c", "ppo"):
+            raise ValueError(f"loss.kind must be 'a2c' or 'ppo', got {cfg.kind!r}")
+        if cfg.kind == "ppo":  # same heads; the ratio to the collected action_log_prob
+            self.loss_module = ClipPPOLoss(
+                policy_head,
+                value_head,
+                clip_epsilon=cfg.clip_epsilon,
+                entropy_coeff=cfg.entropy_coeff,
+                critic_coeff=cfg.critic_coeff,
+                loss_critic_type=cfg.loss_critic_type,
+                normalize_advantage=False,  # done once per batch by GAE (average_gae)
+            )
+            self.loss_module.set_keys(sample_log_prob="action_log_prob")
+        else:
+            self.loss_module = A2CLoss(
+                policy_head,
+                value_head,
+                entropy_coeff=cfg.entropy_coeff,
+                critic_coeff=cfg.critic_coeff,
+                loss_critic_type=cfg.loss_critic_type,
+            )
 
     @torch.no_grad()
     def advantage(self, data: TensorDictBase) -> TensorDictBase:
         """Steps 1–2 on a ``[N, T]`` batch, in place: ``state_value``, ``("next",
         "state_value")``, ``advantage`` and ``value_target`` (all ``[N, T, 1]``)."""
         with set_recurrent_mode(False):  # one step per frame, from the stored states
-            value = self.critic(data.select(*self.critic.in_keys, strict=False))["state_value"]
+            value = data.get("state_value", None)  # written by the collector's policy, if any
+            if value is None:
+                value = self.critic(data.select(*self.critic.in_keys, strict=False))[
+                    "state_value"]
             next_value = torch.zeros_like(value)  # [N, T, 1]
             next_value[:, :-1] = value[:, 1:]  # the next frame of the row ...
             rerun = data["next", "done"].clone()  # ... except where the episode ended
@@ -136,6 +158,21 @@ class PlannerA2C:
         data.set(("next", "state_value"), next_value)
         self.gae(data)
         return data
+
+    def collector_policy(self) -> TensorDictSequential:
+        """The policy for collectors that also writes ``state_value`` (the value head reads the
+        root embedding the policy head reads): step 1 then runs the trunk only for the
+        episode ends and the last column, not for every frame again."""
+        return TensorDictSequential(*self.actor_critic.module)
+
+    @property
+    def update_keys(self) -> list:
+        """The entries step 3 reads from a batch (the trunk's inputs, the action and step 2's
+        outputs): ``data.select(*a2c.update_keys, strict=False)`` before splitting a batch into
+        minibatches gives the same losses without copying the stored ``"next"`` states."""
+        keys = [*self.trunk.in_keys, "action", "action_log_prob", "advantage", "value_target",
+                "state_value"]
+        return list(dict.fromkeys(keys))
 
     def __call__(self, data: TensorDictBase) -> TensorDictBase:
         """Step 3 on a ``[N, T]`` batch that went through :meth:`advantage`.

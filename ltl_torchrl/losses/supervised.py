@@ -1,14 +1,17 @@
 """Maximum likelihood for the parser, and the generator's reconstruction loss (``J_GEN``).
 
 - :class:`SupervisedLoss`: ``J_SUP = -1/B Σ_b log p(z_b | x_b)`` on the true formulas
-  (teacher forcing through the masked decoder), plus ``α · J_GEN`` when ``gen_coeff > 0``.
+  (teacher forcing through the masked decoder), plus ``α · J_GEN`` when ``gen_coeff > 0``;
+  with a ``weight`` entry, ``-Σ_b w_b log p(z_b | x_b) / Σ_b w_b`` (IML on pseudo-gold
+  formulas, ``losses.iml``).
 - :class:`GeneratorLoss`: ``J_GEN = -1/B Σ_b log p(x_b | x_b)`` alone, to add to any other
   objective (REINFORCE: ``J_RL + α J_GEN``; IML: ``J_IML + J_GEN``).
 
 Both are TorchRL ``LossModule``\\ s: ``forward(td)`` returns a tensordict of ``loss_*`` entries
 (their sum is the objective) and detached diagnostics. Input keys (``set_keys`` renames them):
 ``tokens [B, T]``, ``length [B]`` (word ids ending in EOS) and, for the supervised loss,
-``target [B, L]`` (post-order formula ids, EOS then PAD).
+``target [B, L]`` (post-order formula ids, EOS then PAD) — or ``[B, M, L]``, ``M`` formulas
+per sentence (encoder and generator run once per sentence), with ``weight [B, M]``.
 
 >>> import torch
 >>> from tensordict import TensorDict
@@ -81,6 +84,7 @@ class SupervisedLoss(GeneratorLoss):
         tokens: NestedKey = "tokens"
         length: NestedKey = "length"
         target: NestedKey = "target"
+        weight: NestedKey = "weight"  # optional
 
     default_keys = _AcceptedKeys
     out_keys = ["loss_parser", "loss_gen"]
@@ -96,11 +100,20 @@ class SupervisedLoss(GeneratorLoss):
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         enc = self._encode(td)
-        logp = self.parser.formula_log_prob(enc, td.get(self.tensor_keys.target), self.max_len)
+        target = td.get(self.tensor_keys.target)
+        if target.dim() == 3:  # [B, M, L]: M formulas per sentence, the sentence encoded once
+            m = target.shape[1]
+            logp = self.parser.formula_log_prob(enc.repeat(m), target.reshape(-1, target.shape[-1]),
+                                                self.max_len).reshape(-1, m)
+        else:
+            logp = self.parser.formula_log_prob(enc, target, self.max_len)
         if not bool(torch.isfinite(logp).all()):
             raise ValueError("a target formula is not valid under the decoding mask "
                              f"(longer than max_len={self.max_len or self.parser.config.max_len}?)")
-        out = TensorDict(loss_parser=-logp.mean(), nll=-logp.detach().mean())
+        weight = td.get(self.tensor_keys.weight, None)
+        loss = -logp.mean() if weight is None else -(weight * logp).sum() / weight.sum().clamp_min(
+            1e-12)
+        out = TensorDict(loss_parser=loss, nll=-logp.detach().mean())
         if self.gen_coeff > 0 and self.parser.generator is not None:
             out["loss_gen"] = self.gen_loss(enc, td.get(self.tensor_keys.tokens))
         return out

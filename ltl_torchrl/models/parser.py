@@ -168,17 +168,22 @@ class FormulaDistribution(Distribution):
     ``sample()`` decodes autoregressively under the mask (with ε-dithering), ``log_prob``
     teacher-forces ``log p(z | x)`` (differentiable), ``mode``/``deterministic_sample``
     decode greedily. Built by ``ProbabilisticActor`` from the encoder entries of a tensordict.
+
+    ``budget`` (≤ ``max_len``) caps the length of sampled formulas (a curriculum), which are
+    still padded to ``max_len + 1`` ids; ``log_prob`` always scores under ``max_len``.
     """
 
     arg_constraints: dict = {}
     has_rsample = False
 
     def __init__(self, memory: Tensor, memory_mask: Tensor, memory_final: Tensor, *,
-                 parser: Parser, max_len: int | None = None, epsilon: float = 0.0):
+                 parser: Parser, max_len: int | None = None, epsilon: float = 0.0,
+                 budget: int | None = None):
         batch = memory.shape[:-2]
         t, m = memory.shape[-2:]
         self.parser, self.epsilon = parser, epsilon
         self.max_len = int(max_len or parser.config.max_len)
+        self.budget = min(int(budget or self.max_len), self.max_len)
         self.enc = Encoded(memory.reshape(-1, t, m), memory_mask.reshape(-1, t),
                            memory_final.reshape(-1, *memory_final.shape[-2:]).transpose(0, 1))
         super().__init__(batch_shape=batch, event_shape=torch.Size([self.max_len + 1]),
@@ -187,13 +192,14 @@ class FormulaDistribution(Distribution):
     def _shape(self, tokens: Tensor, sample_shape: torch.Size) -> Tensor:
         k = math.prod(sample_shape)
         n = self.enc.memory.shape[0]
+        tokens = nn.functional.pad(tokens, (0, self.max_len + 1 - tokens.shape[-1]))  # PAD=0
         tokens = tokens.reshape(n, k, -1).transpose(0, 1)  # [k, N, S]
         return tokens.reshape(*sample_shape, *self.batch_shape, -1)
 
     @torch.no_grad()
     def sample(self, sample_shape: torch.Size | Sequence[int] = ()) -> Tensor:
         sample_shape = torch.Size(sample_shape)
-        dec = self.parser.sample(self.enc, math.prod(sample_shape), self.max_len, self.epsilon)
+        dec = self.parser.sample(self.enc, math.prod(sample_shape), self.budget, self.epsilon)
         return self._shape(dec.tokens, sample_shape)
 
     @property
@@ -230,10 +236,13 @@ class _EncoderModule(nn.Module):
 
 
 def make_parser_actor(parser: Parser, max_len: int | None = None, epsilon: float = 0.0,
-                      spec=None) -> ProbabilisticActor:
+                      spec=None, budget: int | None = None, return_log_prob: bool = True
+                      ) -> ProbabilisticActor:
     """``ProbabilisticActor`` reading ``tokens``/``length`` and writing ``action`` (the formula
     ids) and ``action_log_prob``; every ``actor.get_dist(td).log_prob(td["action"])`` is the
-    teacher-forced ``log p(z | x)``.
+    teacher-forced ``log p(z | x)``. Schedules change ``epsilon`` and ``budget`` between
+    batches with :func:`set_sampling`. ``return_log_prob=False`` skips the teacher-forced
+    ``action_log_prob`` at collection (losses that recompute it with gradients don't need it).
 
     >>> from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv
     >>> p = Parser(WordVocab.build(["get the apple"]), ParserConfig(glove=False))
@@ -249,6 +258,15 @@ def make_parser_actor(parser: Parser, max_len: int | None = None, epsilon: float
     return ProbabilisticActor(
         module, in_keys=keys, out_keys=["action"], spec=spec,
         distribution_class=FormulaDistribution,
-        distribution_kwargs={"parser": parser, "max_len": max_len, "epsilon": epsilon},
-        return_log_prob=True, default_interaction_type=InteractionType.RANDOM,
+        distribution_kwargs={"parser": parser, "max_len": max_len, "epsilon": epsilon,
+                             "budget": budget},
+        return_log_prob=return_log_prob, default_interaction_type=InteractionType.RANDOM,
     )
+
+
+def set_sampling(actor: ProbabilisticActor, **kwargs) -> None:
+    """Change the actor's sampling settings (``epsilon``, ``budget``) for the next batches."""
+    unknown = set(kwargs) - {"epsilon", "budget"}
+    if unknown:
+        raise ValueError(f"unknown sampling settings {sorted(unknown)} (epsilon, budget)")
+    actor.module[-1].distribution_kwargs.update(kwargs)

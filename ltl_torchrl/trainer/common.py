@@ -18,6 +18,21 @@ CONFIG_DIR = REPO_ROOT / "configs"
 T = TypeVar("T")
 
 
+WEAK_TAGS = {"reinforce": "rl", "iml": "iml"}
+
+
+def run_tag(method: str, generator: bool | str = False) -> str:
+    """Name stem of a parser run: the method, weak ones short and ``-gen`` with the generator
+    (``iml``, ``true`` -> ``iml-gen``; ``supervised`` -> ``supervised``)."""
+    if method not in WEAK_TAGS:
+        return method
+    gen = generator if isinstance(generator, bool) else str(generator).lower() == "true"
+    return WEAK_TAGS[method] + ("-gen" if gen else "")
+
+
+OmegaConf.register_new_resolver("run_tag", run_tag, replace=True)
+
+
 class ConfigError(ValueError):
     """A config that names an unknown key, has a wrong type, or points at a missing file."""
 

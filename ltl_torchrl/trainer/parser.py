@@ -7,7 +7,9 @@
   (Exact, Exec) of greedy parses;
 - ``seq2seq`` — the end-to-end language-to-action baseline (Appendix D), teacher-forced on
   the demonstrations; selection on validation Plan of greedy episodes;
-- ``reinforce`` / ``iml`` — weak supervision, added to :data:`METHODS` by the next step.
+- ``reinforce`` / ``iml`` — weak supervision from (command, demonstrations) pairs and the
+  planner's reward, never a formula (``ltl_torchrl.trainer.weak``); selection on validation
+  Exec of greedy parses.
 
 Every epoch writes ``<run.root>/<run.name>/checkpoint.pt`` (atomic; a rerun of the same
 command resumes from it, at epoch granularity) and, when validation improves, the best model
@@ -27,6 +29,7 @@ from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 
+from ltl_torchrl.collectors import CollectorConfig
 from ltl_torchrl.data import Command, load_commands
 from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.maps import maps_to_layout
@@ -67,17 +70,37 @@ class LossConfig:
 
 
 @dataclass
+class WeakConfig:
+    """Weak supervision (``method=reinforce | iml``): exploration, reward, schedules."""
+
+    planner: str = "checkpoints/planner.pt"  # the reward's planner (SPEC §5)
+    reward: str = "planner"  # planner: R(z, E) of SPEC §5 | accept: 1 if every demo accepted
+    samples: int = 16  # K formulas per command per batch (the paper's IML: 128)
+    commands: int = 64  # B commands per collector batch
+    epsilon: float = 0.15  # ε-dithering at epoch 0 ...
+    epsilon_final: float = 0.15  # ... linearly to this at the last epoch
+    budget_start: int = 5  # curriculum: formula length budget (tokens) at epoch 0,
+    budget_step: int = 3  # + this ...
+    budget_every: int = 2  # ... every this many epochs (the paper: 3 every 10), up to max_len
+    gen_warmup: int = 0  # α of J_GEN grows linearly from 0 over this many epochs (0: constant)
+    baseline: str = "mean"  # reinforce: mean (leave-one-out over the K samples) | learned
+    memory: int = 4  # iml: pseudo-gold formulas kept per command
+    weighting: str = "uniform"  # iml: uniform (β = 0) | reward | best
+    fit_passes: int = 4  # iml: passes over the memory after each exploration round
+
+
+@dataclass
 class RunConfig:
     root: str = "runs"
     name: str = "parser-supervised"
     resume: bool = True
-    max_minutes: float = 20.0  # stop after the epoch that crosses this budget
+    max_minutes: float = 20.0  # stop after the epoch that crosses this budget (over restarts)
     export: str = "checkpoints/parser-supervised.pt"  # the released (best validation) model
 
 
 @dataclass
 class Config:
-    method: str = "supervised"  # supervised | seq2seq (reinforce | iml: next step)
+    method: str = "supervised"  # supervised | seq2seq | reinforce | iml
     seed: int = 0
     threads: int = 1
     data: DataConfig = field(default_factory=DataConfig)
@@ -85,6 +108,8 @@ class Config:
     seq2seq: Seq2SeqConfig = field(default_factory=Seq2SeqConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
     loss: LossConfig = field(default_factory=LossConfig)
+    weak: WeakConfig = field(default_factory=WeakConfig)
+    collector: CollectorConfig = field(default_factory=CollectorConfig)
     run: RunConfig = field(default_factory=RunConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
 
@@ -112,52 +137,78 @@ class _Run:
                 raise ConfigError(f"{self.last} was made with another model/data config; "
                                   "use another run.name or run.resume=false")
             self.resumed = state
+        self.before = float((self.resumed or {}).get("elapsed_s", 0.0))
+
+    def elapsed(self) -> float:
+        """Training seconds, summed over restarts (the ``run.max_minutes`` budget)."""
+        return self.before + time.monotonic() - self.start
 
     def out_of_time(self) -> bool:
-        return time.monotonic() - self.start > 60 * self.cfg.run.max_minutes
+        return self.elapsed() > 60 * self.cfg.run.max_minutes
 
-    def save(self, model, optim, epoch: int, best: tuple, history: list) -> None:
+    def save(self, model, optim, epoch: int, best: tuple, history: list,
+             state: dict | None = None) -> None:
         save_checkpoint(self.last, {
             "kind": f"{self.cfg.method}-train", "train_config": _arch(self.cfg),
             "model": model.payload(), "optim": optim.state_dict(), "epoch": epoch,
-            "best": best, "history": history, "rng": torch.get_rng_state(),
+            "best": best, "history": history, "rng": torch.get_rng_state(), "state": state,
+            "elapsed_s": self.elapsed(),
         })
 
 
 def _arch(cfg: Config) -> dict:
     """What must match for a resume: model sizes, data, method, loss."""
     c = OmegaConf.to_container(OmegaConf.structured(cfg))
-    return {k: c[k] for k in ("method", "data", "model", "seq2seq", "loss")}
+    return {k: c[k] for k in ("method", "data", "model", "seq2seq", "loss", "weak")}
 
 
-def _fit(cfg: Config, model, loss_fn: Callable, data: TensorDict,
-         validate: Callable[[], dict], key: Callable[[dict], tuple]) -> dict:
-    """The shared epoch loop: minibatches without replacement, Adam, clipping, selection."""
+def optimizer_step(optim: torch.optim.Optimizer, params, losses: TensorDict, clip: float
+                   ) -> dict[str, float]:
+    """One Adam step on the sum of the ``loss_*`` entries (gradient norm clipped); the
+    detached scalars."""
+    total = sum(v for k, v in losses.items() if k.startswith("loss_"))
+    optim.zero_grad()
+    total.backward()
+    torch.nn.utils.clip_grad_norm_(params, clip)
+    optim.step()
+    return {k: float(v.detach()) for k, v in losses.items()}
+
+
+def minibatch_epoch(rb: ReplayBuffer, steps: int, loss_fn: Callable, optim, params,
+                    clip: float) -> dict[str, float]:
+    """``steps`` minibatches from ``rb``, one step each; the mean of every scalar."""
+    sums: dict[str, float] = {}
+    for _ in range(steps):
+        for k, v in optimizer_step(optim, params, loss_fn(rb.sample()), clip).items():
+            sums[k] = sums.get(k, 0.0) + v / steps
+    return sums
+
+
+def _fit(cfg: Config, model, train_epoch: Callable[[int, torch.optim.Optimizer], dict],
+         validate: Callable[[], dict], key: Callable[[dict], tuple], state=None,
+         params: list | None = None) -> dict:
+    """The shared epoch loop: ``train_epoch(epoch, optim)``, validation, selection of the best
+    epoch (exported to ``run.export``), logs and a resumable checkpoint every epoch.
+
+    ``state`` (``state_dict``/``load_state_dict``) is extra resumable training state (the IML
+    memory, a learned baseline); ``params`` default to the model's.
+    """
     run = _Run(cfg)
-    optim = torch.optim.Adam(model.parameters(), lr=cfg.optim.lr)
+    params = list(model.parameters()) if params is None else params
+    optim = torch.optim.Adam(params, lr=cfg.optim.lr)
     epoch0, best, history = 0, None, []
     if run.resumed is not None:
         model.load_state_dict(run.resumed["model"]["state_dict"])
         optim.load_state_dict(run.resumed["optim"])
         torch.set_rng_state(run.resumed["rng"])
+        if state is not None:
+            state.load_state_dict(run.resumed["state"])
         epoch0, best, history = (run.resumed[k] for k in ("epoch", "best", "history"))
         print(f"resumed {run.last} at epoch {epoch0}")
-    rb = ReplayBuffer(storage=LazyTensorStorage(len(data)), sampler=SamplerWithoutReplacement(),
-                      batch_size=cfg.optim.batch_size)
-    rb.extend(data)
-    steps = math.ceil(len(data) / cfg.optim.batch_size)
     for epoch in range(epoch0, cfg.optim.epochs):
         model.train()
-        t0, sums = time.monotonic(), {}
-        for _ in range(steps):
-            losses = loss_fn(rb.sample())
-            total = sum(v for k, v in losses.items() if k.startswith("loss_"))
-            optim.zero_grad()
-            total.backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.optim.grad_clip)
-            optim.step()
-            for k, v in losses.items():
-                sums[k] = sums.get(k, 0.0) + float(v.detach()) / steps
+        t0 = time.monotonic()
+        sums = train_epoch(epoch, optim)
         model.eval()
         metrics = validate()
         score = key(metrics)
@@ -167,19 +218,32 @@ def _fit(cfg: Config, model, loss_fn: Callable, data: TensorDict,
             save_checkpoint(repo_path(cfg.run.export),
                             model.payload(epoch=epoch + 1, val=metrics, method=cfg.method))
         row = {**{f"train/{k}": v for k, v in sums.items()},
-               **{f"val/{k}": v for k, v in metrics.items()}, "time/epoch_s": time.monotonic() - t0}
+               **{f"val/{k}": v for k, v in metrics.items()}, "time/epoch_s": time.monotonic() - t0,
+               "time/train_min": run.elapsed() / 60}
         run.logger.log_metrics(row, step=epoch + 1)
         history.append({"epoch": epoch + 1, **row})
         print(f"epoch {epoch + 1:3d} " + " ".join(
             f"{k.split('/')[-1]}={v:.4g}" for k, v in row.items()) + (" *" if improved else ""),
               flush=True)
-        run.save(model, optim, epoch + 1, best, history)
+        run.save(model, optim, epoch + 1, best, history,
+                 state.state_dict() if state is not None else None)
         if run.out_of_time():
             print(f"stopping: run.max_minutes={cfg.run.max_minutes} reached")
             break
     run.logger.close()
     return {"best": best, "history": history, "checkpoint": str(repo_path(cfg.run.export)),
             "run_dir": str(run.dir)}
+
+
+def _dataset_epochs(cfg: Config, model, data: TensorDict, loss_fn: Callable):
+    """``train_epoch`` for a fixed dataset: every row once per epoch, in minibatches."""
+    rb = ReplayBuffer(storage=LazyTensorStorage(len(data)), sampler=SamplerWithoutReplacement(),
+                      batch_size=cfg.optim.batch_size)
+    rb.extend(data)
+    steps = math.ceil(len(data) / cfg.optim.batch_size)
+    params = list(model.parameters())
+    return lambda epoch, optim: minibatch_epoch(rb, steps, loss_fn, optim, params,
+                                                cfg.optim.grad_clip)
 
 
 # ---- supervised ------------------------------------------------------------------------
@@ -201,10 +265,10 @@ def _trim(batch: TensorDict, **keys: str) -> TensorDict:
     """Cut padding: ``tokens`` to the longest ``length``, each of ``keys`` to its last non-PAD."""
     out = batch.clone(False)
     out.set("tokens", batch["tokens"][:, : int(batch["length"].max())])
-    for k in keys:
+    for k in keys:  # [B, L] or [B, M, L]: cut the last dimension
         ids = batch[k]
-        width = int((ids != 0).long().sum(1).max()) if ids.numel() else 1
-        out.set(k, ids[:, : max(width, 1)])
+        width = int((ids != 0).long().sum(-1).max()) if ids.numel() else 1
+        out.set(k, ids[..., : max(width, 1)])
     return out
 
 
@@ -231,7 +295,8 @@ def train_supervised(cfg: Config) -> dict:
     loss = SupervisedLoss(parser, cfg.loss.gen_coeff, max_len=cfg.model.max_len)
     print(f"parser: {sum(p.numel() for p in parser.parameters()):,} parameters, "
           f"{len(parser.words)} words, {len(train)} train / {len(val)} val commands")
-    return _fit(cfg, parser, lambda b: loss(_trim(b, target="target")), data,
+    return _fit(cfg, parser, _dataset_epochs(cfg, parser, data,
+                                             lambda b: loss(_trim(b, target="target"))),
                 lambda: parser_val_metrics(parser, val),
                 lambda m: (m["exact"], m["exec"]))
 
@@ -279,13 +344,23 @@ def train_seq2seq(cfg: Config) -> dict:
                                       (b["grid"], b["agent"], b["facing"]),
                                       b["actions"][:, :h], b["n_actions"])}
 
-    return _fit(cfg, agent, loss, data, lambda: seq2seq_plan(agent, val),
+    return _fit(cfg, agent, _dataset_epochs(cfg, agent, data, loss),
+                lambda: seq2seq_plan(agent, val),
                 lambda m: (m["plan"],))
+
+
+def train_weak(cfg: Config) -> dict:
+    """``reinforce`` and ``iml``: weak supervision from demonstrations (``trainer.weak``)."""
+    from ltl_torchrl.trainer.weak import train  # imports this module's helpers
+
+    return train(cfg)
 
 
 METHODS: dict[str, Callable[[Config], dict]] = {
     "supervised": train_supervised,
     "seq2seq": train_seq2seq,
+    "reinforce": train_weak,
+    "iml": train_weak,
 }
 
 

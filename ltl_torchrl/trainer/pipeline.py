@@ -7,10 +7,10 @@ config of that stage, passed to :func:`ltl_torchrl.trainer.__main__.run_stage` (
 checked against the stage's schema). The pipeline only fills in the wiring the groups leave
 unset: the parser trains on ``data.out``, ``eval`` scores ``parser.run.export`` on
 ``data.out/test.jsonl`` into ``runs/<name>``, and ``report`` reads that run and the parser's
-run directory. ``parser.skip_if_checkpoint`` (the pipeline's own key, default true) reuses an
-existing ``parser.run.export`` instead of training: 40 supervised epochs take 15–30 minutes
-on a busy 2-core machine, over the pipeline's budget; ``parser.skip_if_checkpoint=false``
-trains (resuming ``runs/parser-<method>`` if it exists).
+run directory. ``parser.skip_if_checkpoint`` (the pipeline's own key) reuses an existing
+``parser.run.export`` instead of training; ``configs/pipeline.yaml`` trains (IML + generator
+against the committed planner, within ``parser.run.max_minutes``), resuming its run
+directory if a previous run was interrupted.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ltl_torchrl.trainer.common import REPO_ROOT, validate
+from ltl_torchrl.trainer.common import REPO_ROOT, run_tag, validate
 from ltl_torchrl.trainer.stages import run_stage, stage_module
 
 
@@ -52,8 +52,9 @@ def stage_configs(cfg: Config) -> tuple[dict, dict, bool, dict, dict]:
     parser.setdefault("data", {}).setdefault("dir", data["out"])
     prun = parser.setdefault("run", {})
     prun.setdefault("root", "runs")
-    prun.setdefault("name", f"parser-{method}")
-    prun.setdefault("export", f"checkpoints/parser-{method}.pt")
+    tag = run_tag(method, parser.get("model", {}).get("generator", True))
+    prun.setdefault("name", f"parser-{tag}")
+    prun.setdefault("export", f"checkpoints/parser-{tag}.pt")
     ev = copy.deepcopy(cfg.eval)
     ev.setdefault("checkpoint", prun["export"])
     ev.setdefault("split", str(Path(data["out"]) / "test.jsonl"))

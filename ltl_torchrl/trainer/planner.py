@@ -91,6 +91,7 @@ class TrainConfig:
     total_frames: int = 2_000_000
     max_minutes: float | None = None  # training wall-clock budget, summed over restarts
     minibatches: int = 1  # updates per batch, on disjoint sets of rows
+    epochs: int = 1  # passes over each batch (a new row split each); > 1 wants loss.kind=ppo
     entropy_coeff_final: float | None = None  # linear anneal of loss.entropy_coeff to this
 
 
@@ -147,12 +148,18 @@ def check_config(cfg: Config) -> None:
         raise ConfigError(f"optim.name must be 'rmsprop' or 'adam', got {cfg.optim.name!r}")
     if not 1 <= cfg.train.minibatches <= rows:
         raise ConfigError(f"train.minibatches must be in [1, {rows}]")
+    if cfg.train.epochs < 1:
+        raise ConfigError("train.epochs must be >= 1")
+    if cfg.loss.kind not in ("a2c", "ppo"):
+        raise ConfigError(f"loss.kind must be 'a2c' or 'ppo', got {cfg.loss.kind!r}")
 
 
 def make_optimizer(cfg: OptimConfig, params) -> torch.optim.Optimizer:
+    """Adam or RMSprop with the ``foreach`` (multi-tensor) implementation: the same updates,
+    bit for bit, as the single-tensor loop PyTorch uses by default on CPU, in fewer ops."""
     if cfg.name == "adam":
-        return torch.optim.Adam(params, lr=cfg.lr, eps=cfg.eps)
-    return torch.optim.RMSprop(params, lr=cfg.lr, alpha=cfg.alpha, eps=cfg.eps)
+        return torch.optim.Adam(params, lr=cfg.lr, eps=cfg.eps, foreach=True)
+    return torch.optim.RMSprop(params, lr=cfg.lr, alpha=cfg.alpha, eps=cfg.eps, foreach=True)
 
 
 # ------------------------------------------------------------------------------ state
@@ -224,8 +231,11 @@ def episode_stats(data: TensorDictBase) -> dict[str, float]:
     nxt = data["next"]
     done = nxt["done"].squeeze(-1)
     out = {"train/reward": nxt["reward"].mean().item(), "train/episodes": float(done.sum())}
+    if "task_reward" in nxt.keys():
+        out["train/task_reward"] = nxt["task_reward"].mean().item()
     if done.any():
-        final = nxt["reward"].squeeze(-1)[done]
+        task = nxt.get("task_reward", None)  # the unshaped reward when shaping is on
+        final = (nxt["reward"] if task is None else task).squeeze(-1)[done]
         out["train/success_rate"] = (final > 0).float().mean().item()
         out["train/episode_length"] = nxt["world", "steps"][done].float().mean().item()
     return out
@@ -274,6 +284,9 @@ def heldout_items(cfg: Config, directory: Path) -> list[EvalItem]:
 def run(cfg: Config) -> dict[str, Any]:
     """Train (or continue training) and return the final metrics."""
     check_config(cfg)
+    if cfg.env.shaping_gamma is None:  # the shaping's discount is the learner's
+        env = dataclasses.replace(cfg.env, shaping_gamma=cfg.loss.gamma)
+        cfg = dataclasses.replace(cfg, env=env)
     setup(cfg.seed, cfg.threads)
     directory = run_dir(cfg.run.root, cfg.run.name)
     save_config(cfg, directory)
@@ -331,7 +344,7 @@ def run(cfg: Config) -> dict[str, Any]:
     collector = None
     if not out_of_budget():
         collector = make_collector(cfg.collector, env_factory(cfg.env, planner_cfg),
-                                   actor_critic.get_policy_operator())
+                                   a2c.collector_policy())
         collector.set_seed(cfg.seed + 7919 * progress.iteration)  # fresh maps after a resume
     try:
         t_start = time.perf_counter()
@@ -346,11 +359,14 @@ def run(cfg: Config) -> dict[str, Any]:
 
             t0 = time.perf_counter()
             a2c.advantage(data)
-            if cfg.train.minibatches == 1:
-                losses = [update(data)]
-            else:
-                rows = torch.randperm(data.shape[0]).chunk(cfg.train.minibatches)
-                losses = [update(data[r]) for r in rows]
+            inputs = data.select(*a2c.update_keys, strict=False)  # not the stored next states
+            losses = []
+            for _ in range(cfg.train.epochs):
+                if cfg.train.minibatches == 1:
+                    losses.append(update(inputs))
+                else:
+                    rows = torch.randperm(data.shape[0]).chunk(cfg.train.minibatches)
+                    losses += [update(inputs[r]) for r in rows]
             update_time = time.perf_counter() - t0
             if collector is not None and cfg.collector.kind != "single":
                 collector.update_policy_weights_()

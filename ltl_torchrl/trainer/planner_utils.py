@@ -69,6 +69,10 @@ class EnvConfig:
     feasible_maps: int = 2  # random maps tried per formula by that check
     max_formulas: int = 8192  # CraftTaskEnv registry bound (then it redraws seen formulas)
     horizon: int = W.HORIZON
+    shaping: float = 0.0  # potential-based reward shaping coefficient (CraftTaskEnv); 0 = off
+    shaping_world: bool = True  # the potential includes the distance to the next object
+    shaping_form: str = "linear"  # "linear" (-c * to-go) or "value" (c * gamma ** to-go)
+    shaping_gamma: float | None = None  # discount of the shaping; None: the learner's loss.gamma
 
 
 # ------------------------------------------------------------------------------ formulas
@@ -164,6 +168,10 @@ def make_env(cfg: EnvConfig, planner: PlannerConfig, seed: int | None = None) ->
         horizon=cfg.horizon,
         max_formulas=cfg.max_formulas,
         seed=seed,
+        shaping=cfg.shaping,
+        shaping_gamma=0.9 if cfg.shaping_gamma is None else cfg.shaping_gamma,
+        shaping_world=cfg.shaping_world,
+        shaping_form=cfg.shaping_form,
     )
     primer = PlannerTrunk(CompositionalPlanner(planner), cfg.max_nodes).make_tensordict_primer()
     return TransformedEnv(base, Compose(InitTracker(), FormulaTrees(cfg.max_nodes), primer))

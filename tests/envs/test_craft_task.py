@@ -171,3 +171,139 @@ def test_transition_table_matches_the_dfa():
     filled = int((table.next[: table.size] >= 0).sum())
     assert torch.equal(table.step(prev, letters), first)  # warm: a pure gather
     assert int((table.next[: table.size] >= 0).sum()) == filled
+
+
+# ------------------------------------------------------------------------ reward shaping
+def _subgoals(formula: str) -> dict:
+    from ltl_torchrl.envs.task import subgoal_distances
+
+    return subgoal_distances(DFA(ground(parse(formula))))
+
+
+def test_subgoal_distances_on_hand_examples():
+    from ltl_torchrl.ltl.symbols import BASE_ATOMS
+
+    bit = {a: 1 << i for i, a in enumerate(BASE_ATOMS)}
+    # F apple: one abstract step (pick the apple), whose target is the apple
+    d = _subgoals("F apple")
+    assert d[(0, 0)] == (1, bit["apple"])
+    # a sequence of two items: two steps with nothing held (one new item per step), either
+    # item first (holding the orange first, the apple step satisfies `apple & F orange`)
+    d = _subgoals("F (apple & F orange)")
+    assert d[(0, 0)] == (2, bit["apple"] | bit["orange"])
+    held_apple = [v for (_, held), v in d.items() if held == 1]  # held bit 0 = the apple
+    assert (1, bit["orange"]) in held_apple  # one step left, the orange
+    assert all(v in ((1, bit["orange"]), (0, 0)) for v in held_apple)
+    # two landmarks: at most one is next to the robot per abstract step
+    assert _subgoals("F (flag & F house)")[(0, 0)] == (2, bit["flag"] | bit["house"])
+    # an item and a landmark can be reached in the same step
+    assert _subgoals("F apple & F flag")[(0, 0)] == (1, bit["apple"] | bit["flag"])
+    # accepting states are at 0
+    assert all(s == 0 for (q, _), (s, _) in _subgoals("F apple").items()
+               if DFA(ground(parse("F apple"))).accepting(q))
+
+
+def test_potential_on_a_hand_example():
+    """F (apple & F orange): Φ = -c (steps left - 1 + distance to the nearest target / 14)."""
+    m = Map(agent=(3, 3), facing="down", objects={"apple": (1, 3), "orange": (6, 6)})
+    env = CraftTaskEnv(formulas=[parse("F (apple & F orange)")], shaping=2.0, seed=0)
+    td = env.reset(maps=[m])
+    phi = env.potential(td["dfa_state"], env.world_from_tensordict(td)).item()
+    assert phi == pytest.approx(-2.0 * (1 + 2 / 14))  # two steps; the apple is 2 away
+    td["action"] = torch.tensor([A["up"]])
+    td = env.step(td)["next"]
+    phi_up = env.potential(td["dfa_state"], env.world_from_tensordict(td)).item()
+    assert phi_up == pytest.approx(-2.0 * (1 + 1 / 14))
+    assert td["reward"].item() == pytest.approx(0.9 * phi_up - phi)
+    assert td["task_reward"].item() == 0.0
+    td["action"] = torch.tensor([A["use"]])  # apple held: one step left, the orange 4 + 3 away
+    td = env.step(td)["next"]
+    phi_use = env.potential(td["dfa_state"], env.world_from_tensordict(td)).item()
+    assert phi_use == pytest.approx(-2.0 * (0 + 7 / 14))
+    assert td["reward"].item() == pytest.approx(0.9 * phi_use - phi_up)
+
+
+def _shaped_episode(actions, **kwargs):
+    m = Map(agent=(3, 3), facing="down", objects={"apple": (1, 3), "orange": (6, 6)})
+    env = CraftTaskEnv(formulas=[parse("F (apple & F orange)")], seed=0, **kwargs)
+    td = env.reset(maps=[m])
+    phi0 = env.potential(td["dfa_state"], env.world_from_tensordict(td)).item() \
+        if env.shaping else 0.0
+    shaped, task, ended = [], [], False
+    for a in actions:
+        td["action"] = torch.tensor([A[a]])
+        td = env.step(td)["next"]
+        shaped.append(td["reward"].item())
+        task.append(td.get("task_reward", td["reward"]).item())
+        ended = td["done"].item()
+        if ended:
+            break
+    return shaped, task, phi0, ended
+
+
+@pytest.mark.parametrize("actions", [
+    ["up", "use", "down", "down", "down", "right", "right", "right", "down", "use"],  # success
+    ["left"] * 20,  # a time-out
+    ["up", "use", "right", "right", "right", "down"],  # undecided, cut short
+])
+def test_shaped_return_is_the_task_return_minus_the_start_potential(actions):
+    """Ng et al.: Σ γ^t (r + γΦ' - Φ) = Σ γ^t r - Φ(s_0) when Φ = 0 after the episode ends."""
+    gamma = 0.9
+    shaped, task, phi0, ended = _shaped_episode(actions, shaping=1.5, shaping_gamma=gamma)
+    plain, _, _, _ = _shaped_episode(actions)
+    assert task == plain  # the unshaped reward is unchanged and written as task_reward
+    ret = sum(gamma**t * r for t, r in enumerate(shaped))
+    ret_task = sum(gamma**t * r for t, r in enumerate(task))
+    assert phi0 < 0
+    assert ended == (len(actions) != 6)  # success, time-out, cut short
+    if ended:
+        assert ret == pytest.approx(ret_task - phi0, abs=1e-5)
+        assert task[-1] == (1.0 if len(actions) == 10 else -1.0)
+    else:  # still running: the last potential is not zeroed
+        assert ret != pytest.approx(ret_task - phi0, abs=1e-3)
+    assert any(r != t for r, t in zip(shaped, task, strict=True))
+
+
+def test_shaping_off_leaves_the_env_as_it_was():
+    env = CraftTaskEnv(formulas=[parse("F apple")], batch_size=[4], seed=0)
+    assert "task_reward" not in env.full_observation_spec.keys()
+    assert env._table.subgoals.shape[0] == 64 and not env._table._subgoals[0]
+    shaped = CraftTaskEnv(formulas=[parse("F apple")], batch_size=[4], seed=0, shaping=0.5)
+    check_env_specs(shaped)
+    td = shaped.rollout(20, break_when_any_done=False)
+    plain = env.rollout(20, break_when_any_done=False)
+    assert td["next", "task_reward"].shape == td["next", "reward"].shape
+    assert set(td["next", "task_reward"].unique().tolist()) <= {-1.0, 0.0, 1.0}
+    assert plain["next", "reward"].shape == td["next", "reward"].shape
+
+
+def test_automaton_only_potential_ignores_distances():
+    m = Map(agent=(3, 3), facing="down", objects={"apple": (1, 3), "orange": (6, 6)})
+    env = CraftTaskEnv(formulas=[parse("F (apple & F orange)")], shaping=1.0,
+                       shaping_world=False, seed=0)
+    td = env.reset(maps=[m])
+    assert env.potential(td["dfa_state"], env.world_from_tensordict(td)).item() == -1.0
+    td["action"] = torch.tensor([A["up"]])
+    td = env.step(td)["next"]
+    assert td["reward"].item() == pytest.approx(0.9 * -1.0 + 1.0)
+
+
+def test_value_form_potential_pays_nothing_along_a_shortest_path_and_less_elsewhere():
+    """shaping_form="value": Φ = c γ^(cells to go); up (one cell closer) earns exactly 0."""
+    m = Map(agent=(3, 3), facing="down", objects={"apple": (1, 3)})
+    rewards = {}
+    for first in ("up", "down", "use"):
+        env = CraftTaskEnv(formulas=[parse("F apple")], shaping=0.5, shaping_form="value",
+                           seed=0)
+        td = env.reset(maps=[m])
+        phi = env.potential(td["dfa_state"], env.world_from_tensordict(td)).item()
+        assert phi == pytest.approx(0.5 * 0.9**2)  # the apple is 2 cells away
+        td["action"] = torch.tensor([A[first]])
+        td = env.step(td)["next"]
+        rewards[first] = td["reward"].item()
+    assert rewards["up"] == pytest.approx(0.0, abs=1e-6)
+    assert rewards["use"] == pytest.approx(0.9 * 0.5 * 0.9**2 - 0.5 * 0.9**2)  # idle: < 0
+    assert rewards["down"] == pytest.approx(0.9 * 0.5 * 0.9**3 - 0.5 * 0.9**2)  # away: less
+    assert rewards["down"] < rewards["use"] < rewards["up"]
+    with pytest.raises(ValueError, match="shaping_form"):
+        CraftTaskEnv(formulas=[parse("F apple")], shaping=1.0, shaping_form="cubic")

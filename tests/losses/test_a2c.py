@@ -96,3 +96,57 @@ def test_bptt_reaches_earlier_steps_and_truncation_does_not(batch):
         sum(losses[k] for k in LOSS_KEYS).backward()
         grads[bptt] = ac.trunk.net.gru_w_hh.grad.clone()
     assert not torch.allclose(grads[True], grads[False])
+
+
+def test_values_written_by_the_collector_policy_are_the_stored_state_values(batch):
+    """``collector_policy`` adds ``state_value`` during collection; step 1 then keeps it, and
+    the result equals recomputing every value from the stored states."""
+    ac, data = batch
+    a2c = PlannerA2C(ac, A2CConfig(gamma=0.9, lmbda=0.95))
+    env = make_env(EnvConfig(n_envs=6, max_nodes=M, formulas=FORMULAS), ac.trunk.net.config,
+                   seed=1)
+    torch.manual_seed(1)
+    collector = Collector(env, a2c.collector_policy(), frames_per_batch=6 * 24,
+                          total_frames=6 * 24)
+    with_values = next(iter(collector))
+    collector.shutdown()
+    assert "state_value" in with_values.keys() and "action_log_prob" in with_values.keys()
+    assert with_values["next", "done"].any()
+    recomputed = with_values.exclude("state_value").clone()
+    a2c.advantage(with_values)
+    a2c.advantage(recomputed)
+    for key in ("state_value", ("next", "state_value"), "advantage", "value_target"):
+        torch.testing.assert_close(with_values[key], recomputed[key], atol=1e-6, rtol=1e-5)
+
+
+@pytest.mark.parametrize("bptt", [True, False])
+def test_update_keys_give_the_same_losses(batch, bptt):
+    ac, data = batch
+    data = data.clone()
+    a2c = PlannerA2C(ac, A2CConfig(bptt=bptt))
+    a2c.advantage(data)
+    rows = torch.tensor([0, 2, 5])
+    small = data.select(*a2c.update_keys, strict=False)[rows]
+    assert ("next", "planner_hidden") not in small.keys(True)
+    full, part = a2c(data[rows]), a2c(small)
+    for key in (*LOSS_KEYS, "entropy"):
+        torch.testing.assert_close(full[key], part[key], atol=0, rtol=0)
+
+
+def test_ppo_kind_at_the_collecting_weights_has_ratio_one(batch):
+    """``kind="ppo"`` (ClipPPOLoss on the same heads): with the weights that collected the
+    batch the ratio is 1, so the objective is -mean(A) and nothing is clipped; gradients
+    reach the trunk."""
+    ac, data = batch
+    data = data.clone()
+    a2c = PlannerA2C(ac, A2CConfig(kind="ppo", bptt=False, entropy_coeff=0.1))
+    a2c.advantage(data)
+    ac.zero_grad()
+    losses = a2c(data.select(*a2c.update_keys, strict=False))
+    torch.testing.assert_close(losses["loss_objective"], -data["advantage"].mean(),
+                               atol=1e-5, rtol=1e-4)
+    assert losses["clip_fraction"].item() == 0.0
+    sum(losses[k] for k in LOSS_KEYS).backward()
+    assert ac.trunk.net.gru_w_hh.grad.abs().sum() > 0
+    with pytest.raises(ValueError, match="kind"):
+        PlannerA2C(ac, A2CConfig(kind="sac"))

@@ -134,4 +134,4 @@ def test_parser_yaml_matches_the_schema_and_unknown_methods_fail(data_dir, tmp_p
     conf = validate(raw, Config, "parser")
     assert conf.method == "supervised" and conf.run.export.endswith("parser-supervised.pt")
     with pytest.raises(ConfigError, match="not available"):
-        run_stage("parser", cfg(data_dir, tmp_path, method="iml"))
+        run_stage("parser", cfg(data_dir, tmp_path, method="maml"))

@@ -211,3 +211,74 @@ def test_sigkill_mid_run_then_the_same_command_continues(tmp_path):
     assert f"[planner] it {killed_at + 1} " in out.stdout
     assert f"[planner] it {killed_at} " not in out.stdout
     assert load_checkpoint(ckpt)["progress"]["iteration"] == iterations
+
+
+def _scalars(root: Path, name: str, metric: str) -> list[tuple[int, float]]:
+    """``(frames, value)`` rows of one CSV dashboard series of run ``name``."""
+    path = root / name / "csv" / name / "scalars" / f"{metric}.csv"
+    return [(int(s), float(v)) for s, v in (line.split(",") for line in path.read_text().split())]
+
+
+def _initial_weights(cfg: Config) -> dict[str, torch.Tensor]:
+    """The planner ``run(cfg)`` starts from (seeded by ``setup`` before it is built)."""
+    from ltl_torchrl.trainer.common import setup
+    from ltl_torchrl.trainer.planner_utils import make_actor_critic
+
+    setup(cfg.seed, cfg.threads)
+    net = make_actor_critic(cfg.model.planner(), cfg.env.max_nodes).trunk.net
+    return {k: v.clone() for k, v in net.state_dict().items() if torch.is_tensor(v)}
+
+
+@pytest.mark.slow
+def test_distributed_collector_with_two_workers_on_loopback(tmp_path):
+    """collector.kind=distributed: torchrl's DistributedCollector, gloo over 127.0.0.1, two
+    worker processes started by the "mp" launcher; batches of the configured size arrive, the
+    frames are counted, the losses are finite and logged, and the weights move."""
+    import math
+
+    iterations, batch = 3, 2 * 4 * 4  # two workers x 4 envs x 4 steps
+    cfg = tiny(tmp_path, name="dist", iterations=iterations, **{
+        "collector.kind": "distributed", "collector.num_workers": 2,
+        "collector.frames_per_batch": batch, "train.total_frames": iterations * batch})
+    initial = _initial_weights(cfg)
+    summary = run(cfg)
+    assert summary["iteration"] == iterations and summary["frames"] == iterations * batch
+    ckpt = load_checkpoint(tmp_path / "dist" / "checkpoint.pt", kind="planner")
+    assert ckpt["progress"]["frames"] == iterations * batch
+    steps = [batch * (i + 1) for i in range(iterations)]
+    assert _scalars(tmp_path, "dist", "train/iteration") == [
+        (s, i + 1) for i, s in enumerate(steps)]
+    for key in ("loss_objective", "loss_critic", "loss_entropy", "grad_norm", "reward"):
+        rows = _scalars(tmp_path, "dist", f"train/{key}")
+        assert [s for s, _ in rows] == steps and all(math.isfinite(v) for _, v in rows), key
+    assert max(v for _, v in _scalars(tmp_path, "dist", "train/grad_norm")) > 0
+    moved = [k for k, v in initial.items() if not torch.equal(v, ckpt["state_dict"][k])]
+    assert len(moved) > len(initial) // 2, moved
+
+
+def test_same_seed_and_config_give_the_same_first_training_steps(tmp_path):
+    """Issue #7: two runs with the same seed and config collect the same frames and make the
+    same updates (identical logged losses and rewards, bit-identical weights and optimizer
+    state); another seed changes them."""
+    def train(name: str, seed: int) -> dict:
+        cfg = tiny(tmp_path, name=name, iterations=2, **{"train.minibatches": 2})
+        cfg.seed = seed
+        run(cfg)
+        return load_checkpoint(tmp_path / name / "checkpoint.pt", kind="planner")
+
+    metrics = [f"train/{k}" for k in ("loss_objective", "loss_critic", "loss_entropy",
+                                       "grad_norm", "reward")]
+    a, b, c = train("a", 0), train("b", 0), train("c", 1)
+    for metric in metrics:
+        assert _scalars(tmp_path, "a", metric) == _scalars(tmp_path, "b", metric), metric
+        assert len(_scalars(tmp_path, "a", metric)) == 2
+    assert a["state_dict"].keys() == b["state_dict"].keys()
+    assert all(torch.equal(v, b["state_dict"][k]) if torch.is_tensor(v) else v == b["state_dict"][k]
+               for k, v in a["state_dict"].items())
+    state_a, state_b = a["optimizer"]["state"], b["optimizer"]["state"]
+    assert state_a.keys() == state_b.keys() and state_a
+    assert all(torch.equal(torch.as_tensor(v), torch.as_tensor(state_b[i][k]))
+               for i in state_a for k, v in state_a[i].items())
+    assert any(_scalars(tmp_path, "a", m) != _scalars(tmp_path, "c", m) for m in metrics)
+    assert not all(torch.equal(v, c["state_dict"][k]) for k, v in a["state_dict"].items()
+                   if torch.is_tensor(v))

@@ -1,0 +1,48 @@
+# Weak supervision (SPEC §5): python -m ltl_torchrl.trainer --config-name parser_weak
+#   method=iml|reinforce  model.generator=true|false  [data.dir=data/open] [key=value ...]
+# Trains from (command, demonstrations) pairs and the committed planner only: the training
+# file's `formula` field is never read. Everything not set here comes from parser.yaml
+# (ltl_torchrl/trainer/parser.py:Config checks every key).
+defaults:
+  - parser
+  - _self_
+
+method: iml
+
+model:                      # smaller than the supervised parser: weak supervision decodes
+  enc_hidden: 64            # ~20k formulas per epoch on 2 CPU cores
+  dec_hidden: 128
+  attn_dim: 64
+  generator: true           # J_GEN: false for the "RL" / "IML" rows
+
+optim:
+  lr: 2.0e-3
+  batch_size: 16            # commands per IML step (each with its `weak.memory` formulas)
+  epochs: 30
+
+loss:
+  gen_coeff: 0.1            # α of J_GEN
+
+weak:                       # ltl_torchrl/trainer/parser.py:WeakConfig
+  planner: checkpoints/planner.pt
+  reward: planner           # planner: R(z, E) of SPEC §5 | accept: 1 when all demos accepted
+  samples: 16               # K formulas per command per batch (paper IML: 128)
+  commands: 64              # B commands per collector batch
+  epsilon: 0.15
+  epsilon_final: 0.15
+  budget_start: 5           # curriculum on the sampled formula length (tokens) ...
+  budget_step: 3            # ... +3 ...
+  budget_every: 2           # ... every 2 epochs (paper: every 10 of 50)
+  gen_warmup: 0
+  baseline: mean            # reinforce: leave-one-out mean | learned
+  memory: 4                 # iml: pseudo-gold formulas per command
+  weighting: uniform        # iml: uniform (beta = 0) | reward | best
+  fit_passes: 4             # iml: passes over the memory per exploration round
+
+collector:                  # ltl_torchrl/collectors: single | multisync | ... (sync for RL)
+  kind: single
+
+run:
+  name: parser-${run_tag:${method},${model.generator}}
+  export: checkpoints/parser-${run_tag:${method},${model.generator}}.pt
+  max_minutes: 15

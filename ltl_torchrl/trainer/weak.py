@@ -1,0 +1,223 @@
+"""Weak supervision of the parser (SPEC §5, paper §5): ``method=reinforce | iml``.
+
+The parser learns from (command, demonstrations) pairs and the pretrained planner only:
+training commands are loaded and their ``formula``/``class`` fields dropped before anything
+else sees them. One collector (``collectors.make_collector``) runs the parser's
+``ProbabilisticActor`` on :class:`~ltl_torchrl.envs.parse_env.ParseEnv` batches of
+``B`` commands × ``K`` sampled formulas, rewarded by ``R(z, E)``
+(:class:`~ltl_torchrl.envs.parse_env.FormulaRewards` with the planner's
+:class:`~ltl_torchrl.models.reward.PlannerScorer`: acceptance of every demonstration, then
+the planner's mean likelihood of the demonstrated actions; cached per (command, formula)).
+
+- ``reinforce``: each batch is one step of ``J_RL + α J_GEN``
+  (:class:`~ltl_torchrl.losses.reinforce.ParserReinforce`);
+- ``iml``: an epoch is one exploration round (every command once, ``K`` samples) that feeds
+  the per-command pseudo-gold memory (:class:`~ltl_torchrl.losses.iml.PseudoGold`), then
+  ``fit_passes`` passes of weighted maximum likelihood on it (``J_IML + α J_GEN``).
+
+Schedules per epoch: the curriculum on the sampling budget (``budget_start`` tokens, +
+``budget_step`` every ``budget_every`` epochs), ε from ``epsilon`` to ``epsilon_final``, α
+warm-up. Selection: validation Exec of greedy parses, ties broken by their validation reward
+— no formula is needed (validation Exact is logged when the file has formulas).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import pickle
+import time
+import warnings
+from collections.abc import Sequence
+
+from tensordict import TensorDict
+
+from ltl_torchrl.collectors import make_collector
+from ltl_torchrl.data import Command
+from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv
+from ltl_torchrl.losses import SupervisedLoss
+from ltl_torchrl.losses.iml import WEIGHTINGS, PseudoGold
+from ltl_torchrl.losses.reinforce import BASELINES, ParserReinforce
+from ltl_torchrl.ltl import equivalent
+from ltl_torchrl.models import Parser, WordVocab, load_planner, make_parser_actor
+from ltl_torchrl.models.parser import set_sampling
+from ltl_torchrl.models.reward import PlannerScorer
+from ltl_torchrl.trainer.checkpoint import CheckpointError
+from ltl_torchrl.trainer.common import ConfigError, repo_path, require_file
+from ltl_torchrl.trainer.parser import (
+    Config,
+    _fit,
+    _splits,
+    _trim,
+    minibatch_epoch,
+    optimizer_step,
+)
+
+REWARDS = ("planner", "accept")
+
+
+def check(cfg: Config) -> None:
+    w = cfg.weak
+    if w.reward not in REWARDS:
+        raise ConfigError(f"weak.reward={w.reward!r} is not one of {', '.join(REWARDS)}")
+    if w.baseline not in BASELINES:
+        raise ConfigError(f"weak.baseline={w.baseline!r} is not one of {', '.join(BASELINES)}")
+    if w.weighting not in WEIGHTINGS:
+        raise ConfigError(f"weak.weighting={w.weighting!r} is not one of {', '.join(WEIGHTINGS)}")
+    for key in ("samples", "commands", "budget_start", "budget_every", "memory", "fit_passes"):
+        if getattr(w, key) < 1:
+            raise ConfigError(f"weak.{key} must be >= 1, got {getattr(w, key)}")
+    if cfg.method == "reinforce" and w.baseline == "mean" and w.samples < 2:
+        raise ConfigError("weak.baseline=mean needs weak.samples >= 2")
+    if cfg.loss.gen_coeff > 0 and not cfg.model.generator:
+        raise ConfigError("loss.gen_coeff > 0 needs model.generator=true (or set it to 0)")
+
+
+def without_formulas(commands: Sequence[Command]) -> list[Command]:
+    """The commands with ``formula`` and ``class`` removed: what weak supervision may read."""
+    return [dataclasses.replace(c, formula=None, cls=None) for c in commands]
+
+
+def schedule(cfg: Config, epoch: int) -> dict[str, float]:
+    """ε, the sampling budget and α at ``epoch`` (0-based)."""
+    w, last = cfg.weak, max(cfg.optim.epochs - 1, 1)
+    eps = w.epsilon + (w.epsilon_final - w.epsilon) * min(epoch / last, 1.0)
+    budget = min(w.budget_start + w.budget_step * (epoch // w.budget_every), cfg.model.max_len)
+    alpha = cfg.loss.gen_coeff * (min(1.0, (epoch + 1) / w.gen_warmup) if w.gen_warmup else 1.0)
+    return {"epsilon": eps, "budget": budget, "gen_coeff": alpha}
+
+
+def make_rewards(cfg: Config, commands: Sequence[Command]) -> FormulaRewards:
+    """``R(z, E)`` for ``commands`` (cached): acceptance, then the planner's likelihood."""
+    scorer = None
+    if cfg.weak.reward == "planner":
+        path = require_file(repo_path(cfg.weak.planner), "weak.planner checkpoint")
+        try:
+            planner = load_planner(path)
+        except (CheckpointError, ValueError, KeyError, RuntimeError, EOFError,
+                pickle.UnpicklingError) as err:
+            reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+            raise ConfigError(f"weak.planner {path} is not a planner checkpoint: {reason}"
+                              ) from None
+        scorer = PlannerScorer(planner, [c.demos for c in commands])
+    return FormulaRewards([[d.trace for d in c.demos] for c in commands], scorer)
+
+
+def weak_val_metrics(parser: Parser, commands: Sequence[Command], rewards: FormulaRewards
+                     ) -> dict[str, float]:
+    """Exec and mean reward of greedy parses (+ Exact when the commands carry formulas)."""
+    preds = parser.parse([c.sentence for c in commands], mode="greedy")
+    r = rewards(list(range(len(commands))), preds)
+    out = {"exec": float((r > 0).float().mean()) if len(commands) else 0.0,
+           "reward": float(r.mean()) if len(commands) else 0.0}
+    if commands and all(c.formula is not None for c in commands):
+        out["exact"] = sum(equivalent(p, c.parsed) for p, c in zip(preds, commands, strict=True)
+                           ) / len(commands)
+    return out
+
+
+class _State:
+    """Resumable extra state: the pseudo-gold memory, the learned baseline, the env's RNG."""
+
+    def __init__(self, env: ParseEnv, memory: PseudoGold | None, loss: ParserReinforce | None):
+        self.env, self.memory, self.loss = env, memory, loss
+
+    def state_dict(self) -> dict:
+        return {"memory": self.memory.state_dict() if self.memory else None,
+                "baseline": self.loss.critic.state_dict() if self.loss else None,
+                "env_rng": self.env._generator.get_state()}
+
+    def load_state_dict(self, state: dict) -> None:
+        if self.memory is not None and state.get("memory"):
+            self.memory.load_state_dict(state["memory"])
+        if self.loss is not None and state.get("baseline"):
+            self.loss.critic.load_state_dict(state["baseline"])
+        self.env._generator.set_state(state["env_rng"])
+
+
+def train(cfg: Config) -> dict:
+    """Weak supervision, ``cfg.method`` ∈ {reinforce, iml} (module docstring)."""
+    check(cfg)
+    train_cmds, val = _splits(cfg, need_formula=False)
+    train_cmds = without_formulas(train_cmds)
+    w = cfg.weak
+    parser = Parser(WordVocab.build(c.sentence for c in train_cmds), cfg.model)
+    print(parser.init_embeddings())
+    rewards, val_rewards = make_rewards(cfg, train_cmds), make_rewards(cfg, val)
+    ids = [parser.words.encode(c.sentence, cfg.model.max_words) for c in train_cmds]
+    tokens, lengths = parser.words.encode_batch([c.sentence for c in train_cmds],
+                                                cfg.model.max_words)
+    env = ParseEnv(ids, rewards, vocab=parser.formulas, max_len=cfg.model.max_len,
+                   batch_size=[w.commands, w.samples], seed=cfg.seed)
+    actor = make_parser_actor(parser, cfg.model.max_len, w.epsilon, budget=w.budget_start,
+                              return_log_prob=False)
+    with warnings.catch_warnings():  # the parser needs no InitTracker (no recurrent state)
+        warnings.filterwarnings("ignore", message="The env passed to Collector is missing")
+        collector = make_collector(dataclasses.replace(
+            cfg.collector, total_frames=-1, frames_per_batch=w.commands * w.samples), env, actor)
+    batches = iter(collector)
+    per_round = math.ceil(len(train_cmds) / w.commands)
+    print(f"parser: {sum(p.numel() for p in parser.parameters()):,} parameters, "
+          f"{len(parser.words)} words, {len(train_cmds)} train / {len(val)} val commands; "
+          f"{cfg.method}: {w.commands} commands x {w.samples} formulas per batch, "
+          f"{per_round} batches per epoch", flush=True)
+
+    def explore(batch: TensorDict) -> dict[str, float]:
+        reward = batch["next", "reward"]
+        return {"reward": float(reward.mean()), "accepted": float((reward > 0).float().mean())}
+
+    if cfg.method == "reinforce":
+        loss = ParserReinforce(actor, parser, len(train_cmds), w.baseline, cfg.loss.gen_coeff)
+        memory = None
+        params = list(parser.parameters()) + list(loss.critic.parameters())
+    else:
+        loss, memory = None, PseudoGold(w.memory)
+        iml_loss = SupervisedLoss(parser, cfg.loss.gen_coeff, max_len=cfg.model.max_len)
+        params = list(parser.parameters())
+
+    def train_epoch(epoch: int, optim) -> dict[str, float]:
+        s = schedule(cfg, epoch)
+        set_sampling(actor, epsilon=s["epsilon"], budget=int(s["budget"]))
+        sums: dict[str, float] = {}
+
+        def add(d: dict[str, float], n: int) -> None:
+            for k, v in d.items():
+                sums[k] = sums.get(k, 0.0) + v / n
+
+        t0 = time.monotonic()
+        for _ in range(per_round):
+            batch = next(batches)
+            add(explore(batch), per_round)
+            if loss is not None:
+                if loss.gen is not None:
+                    loss.gen.gen_coeff = s["gen_coeff"]
+                add(optimizer_step(optim, params, loss(batch), cfg.optim.grad_clip), per_round)
+            else:
+                commands = batch["command"].reshape(-1).tolist()
+                memory.update(commands, env.formulas(batch["action"]),
+                              batch["next", "reward"].reshape(-1))
+        sums["explore_s"] = time.monotonic() - t0
+        if memory is not None:
+            t0 = time.monotonic()
+            iml_loss.gen_coeff = s["gen_coeff"]
+            rb = memory.replay_buffer(tokens, lengths, parser.formulas, cfg.model.max_len,
+                                      cfg.optim.batch_size, w.weighting)
+            if rb is not None:
+                steps = math.ceil(len(rb) / cfg.optim.batch_size)
+                for _ in range(w.fit_passes):
+                    add(minibatch_epoch(rb, steps,
+                                        lambda b: iml_loss(_trim(b, target="target")),
+                                        optim, params, cfg.optim.grad_clip), w.fit_passes)
+            sums["fit_s"] = time.monotonic() - t0
+            add({"memory_coverage": memory.coverage(len(train_cmds)),
+                 "memory_formulas": float(sum(len(v) for v in memory.memory.values()))}, 1)
+        add({k: float(v) for k, v in s.items()}, 1)
+        add({"reward_cache": float(len(rewards.cache))}, 1)
+        return sums
+
+    state = _State(env, memory, loss)
+    try:
+        return _fit(cfg, parser, train_epoch, lambda: weak_val_metrics(parser, val, val_rewards),
+                    lambda m: (m["exec"], m["reward"]), state=state, params=params)
+    finally:
+        collector.shutdown()

@@ -1,0 +1,123 @@
+"""The weak-supervision losses: REINFORCE's baselines and gradient direction, the IML
+pseudo-gold memory, and the weighted maximum likelihood it trains with."""
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv
+from ltl_torchrl.losses import SupervisedLoss
+from ltl_torchrl.losses.iml import PseudoGold
+from ltl_torchrl.losses.reinforce import ParserReinforce, leave_one_out
+from ltl_torchrl.ltl import parse
+from ltl_torchrl.models import Parser, ParserConfig, WordVocab, make_parser_actor
+
+TINY = ParserConfig(emb_dim=16, enc_hidden=16, dec_hidden=32, dec_emb=8, attn_dim=16,
+                    glove=False, dropout=0.0)
+
+
+def test_leave_one_out_subtracts_the_mean_of_the_other_samples():
+    r = torch.tensor([[1.0, 0.0, 0.0, 0.0], [0.5, 0.5, 0.5, 0.5]])[..., None]
+    a = leave_one_out(r)[..., 0]
+    assert torch.allclose(a[0], torch.tensor([1.0, -1 / 3, -1 / 3, -1 / 3]))
+    assert torch.allclose(a[1], torch.zeros(4))
+    with pytest.raises(ValueError, match="at least 2"):
+        leave_one_out(r[:, :1])
+
+
+def _reinforce_setup(baseline):
+    torch.manual_seed(0)
+    words = WordVocab.build(["get the apple"])
+    parser = Parser(words, TINY)
+    target = parse("F apple")
+    # reward 1 for exactly `F apple`, 0 otherwise (any scorer works through FormulaRewards)
+    rewards = lambda commands, formulas: torch.tensor(  # noqa: E731
+        [float(f == target) for f in formulas])
+    env = ParseEnv([words.encode("get the apple")], rewards, vocab=parser.formulas, max_len=4,
+                   batch_size=[1, 16], seed=0)
+    actor = make_parser_actor(parser, max_len=4, epsilon=0.3)
+    loss = ParserReinforce(actor, parser, 1, baseline=baseline, gen_coeff=0.0)
+    return parser, env, actor, loss, target
+
+
+@pytest.mark.parametrize("baseline", ["mean", "learned"])
+def test_reinforce_raises_the_probability_of_the_rewarded_formula(baseline):
+    parser, env, actor, loss, target = _reinforce_setup(baseline)
+    ids = torch.tensor([parser.formulas.encode(target) + [0, 0]])
+    tokens, length = parser.tokenize(["get the apple"])
+
+    def logp():
+        with torch.no_grad():
+            return parser.formula_log_prob(parser.encode(tokens, length), ids, 4).item()
+
+    before = logp()
+    optim = torch.optim.Adam(list(parser.parameters()) + list(loss.critic.parameters()), 1e-2)
+    for _ in range(30):
+        td = env.rollout(1, actor)
+        out = loss(td)
+        assert ("loss_value" in out.keys()) == (baseline == "learned")
+        optim.zero_grad()
+        sum(v for k, v in out.items() if k.startswith("loss_")).backward()
+        optim.step()
+    assert logp() > before + 1.0, (before, logp())
+
+
+def test_reinforce_rejects_an_unknown_baseline():
+    parser = Parser(WordVocab.build(["go"]), TINY)
+    with pytest.raises(ValueError, match="baseline"):
+        ParserReinforce(make_parser_actor(parser), parser, 1, baseline="median")
+
+
+def test_pseudo_gold_keeps_the_best_positive_formulas_per_command():
+    m = PseudoGold(size=2)
+    f = [parse(s) for s in ("F apple", "G apple", "F pear", "F flag", "flag")]
+    assert m.update([0, 0, 0, 1], f[:3] + [f[4]], [0.25, 0.5, 0.75, 0.0]) == 3
+    assert [str(x) for x, _ in m.formulas(0)] == ["F pear", "G apple"]
+    assert m.formulas(1) == [] and len(m) == 1
+    assert m.update([0], [f[3]], [0.125]) == 0  # worse than both: not kept
+    assert m.update([0, 0], [f[1], None], [0.9, 1.0]) == 0  # known formula, missing formula
+    rows = m.rows("uniform")
+    assert [(c, str(x), w) for c, x, w in rows] == [(0, "F pear", 0.5), (0, "G apple", 0.5)]
+    assert [w for *_, w in m.rows("reward")] == pytest.approx([0.6, 0.4])
+    assert [str(x) for _, x, _ in m.rows("best")] == ["F pear"]
+    with pytest.raises(ValueError, match="weighting"):
+        m.rows("softmax")
+    clone = PseudoGold(5)
+    clone.load_state_dict(m.state_dict())
+    assert clone.formulas(0) == m.formulas(0) and clone.size == 2
+
+
+def test_pseudo_gold_replay_buffer_rows_and_weighted_loss():
+    words = WordVocab.build(["get the apple", "avoid the tree"])
+    parser = Parser(words, TINY)
+    tokens, lengths = parser.tokenize(["get the apple", "avoid the tree"])
+    m = PseudoGold(size=3)
+    fs = [parse("F apple"), parse("G apple"), parse("G tree")]
+    m.update([0, 0, 1], fs, [0.5, 0.25, 1.0])
+    rb = m.replay_buffer(tokens, lengths, parser.formulas, 6, batch_size=8, weighting="uniform")
+    batch = rb.sample()
+    assert len(rb) == 2 and batch["target"].shape == (2, 3, 7)
+    assert sorted(batch["command"].tolist()) == [0, 1]
+    assert sorted(batch["weight"].sum(-1).tolist()) == pytest.approx([1.0, 1.0])
+    assert PseudoGold().replay_buffer(tokens, lengths, parser.formulas, 6, 8) is None
+    # [B, M, L] targets with weights = the same rows flattened (zero-weight slots drop out)
+    loss = SupervisedLoss(parser, max_len=6)
+    grouped = loss(batch)["loss_parser"].item()
+    flat = TensorDict(
+        tokens=tokens[[0, 0, 1]], length=lengths[[0, 0, 1]],
+        target=torch.tensor([parser.formulas.encode(f) + [0] * (7 - f.size - 1) for f in fs]),
+        weight=torch.tensor([0.5, 0.5, 1.0]), batch_size=[3])
+    assert grouped == pytest.approx(loss(flat)["loss_parser"].item(), rel=1e-5)
+
+
+def test_formula_distribution_budget_caps_sampled_length_and_pads():
+    parser = Parser(WordVocab.build(["get the apple"]), TINY)
+    env = ParseEnv([parser.words.encode("get the apple")], FormulaRewards([[[set()]]]),
+                   vocab=parser.formulas, max_len=12, batch_size=[1, 64], seed=0)
+    actor = make_parser_actor(parser, max_len=12, epsilon=1.0, budget=3)
+    td = env.rollout(1, actor)
+    assert td["action"].shape[-1] == 13
+    sizes = [f.size for f in env.formulas(td["action"])]
+    assert max(sizes) <= 3 and len(set(sizes)) > 1
+    lp = actor.get_dist(td[..., 0]).log_prob(td["action"][..., 0, :])
+    assert torch.isfinite(lp).all()

@@ -1,0 +1,155 @@
+"""Weak supervision end to end on a tiny dataset: IML and REINFORCE raise validation Exec
+from the committed planner's reward alone, training never reads a gold formula, runs resume,
+and bad settings fail at start with one clear message."""
+
+import json
+
+import pytest
+import torch
+
+from ltl_torchrl.data import generate, write_commands
+from ltl_torchrl.trainer.__main__ import run_stage
+from ltl_torchrl.trainer.common import REPO_ROOT, ConfigError, run_tag
+from ltl_torchrl.trainer.weak import schedule, without_formulas
+
+PLANNER = REPO_ROOT / "checkpoints" / "planner.pt"
+TINY = dict(emb_dim=16, enc_hidden=32, dec_hidden=64, dec_emb=16, attn_dim=32, glove=False,
+            dropout=0.0, max_len=12)
+N = 12
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory):
+    """N guarantee/safety-sized commands, 2 demos each; train = val (can the reward teach?)."""
+    d = tmp_path_factory.mktemp("weak")
+    ds = generate(num_commands=40, demos=2, seed=1)
+    commands = sorted((c for split in ds.splits.values() for c in split),
+                      key=lambda c: (len(c.formula), c.id))[:N]
+    for split in ("train", "val", "test"):
+        write_commands(d / f"{split}.jsonl", commands)
+    return d
+
+
+def cfg(data_dir, out, name, **over):
+    base = {
+        "method": "iml", "data": {"dir": str(data_dir)}, "model": TINY,
+        "optim": {"epochs": 8, "batch_size": 16, "lr": 1e-2},
+        "loss": {"gen_coeff": 0.1},
+        "weak": {"planner": str(PLANNER), "samples": 16, "commands": 4, "budget_start": 4,
+                 "budget_every": 2},
+        "run": {"root": str(out), "name": name, "export": str(out / f"{name}.pt")},
+        "logger": {"wandb": False},
+    }
+    for k, v in over.items():
+        base[k] = {**base.get(k, {}), **v} if isinstance(v, dict) else v
+    return base
+
+
+@pytest.mark.parametrize("method", ["iml", "reinforce"])
+def test_tiny_weak_run_raises_validation_exec(data_dir, tmp_path, method):
+    result = run_stage("parser", cfg(data_dir, tmp_path, method, method=method))
+    execs = [h["val/exec"] for h in result["history"]]
+    assert max(execs) >= 0.75 and max(execs) >= execs[0] + 0.25, execs
+    assert result["best"][0] == max(execs)
+    assert (tmp_path / f"{method}.pt").is_file()
+    rewards = [h["train/reward"] for h in result["history"]]
+    assert rewards[-1] > rewards[0], rewards
+
+
+def _strip(src, dst):
+    dst.mkdir()
+    for split in ("train", "val", "test"):
+        lines = []
+        for line in (src / f"{split}.jsonl").read_text().splitlines():
+            obj = json.loads(line)
+            obj.pop("formula"), obj.pop("class")
+            lines.append(json.dumps(obj))
+        (dst / f"{split}.jsonl").write_text("\n".join(lines) + "\n")
+
+
+def test_training_never_reads_the_formula_field(data_dir, tmp_path):
+    stripped = tmp_path / "stripped"
+    _strip(data_dir, stripped)
+    over = dict(optim={"epochs": 2})
+    a = run_stage("parser", cfg(data_dir, tmp_path, "with", **over))
+    b = run_stage("parser", cfg(stripped, tmp_path, "without", **over))
+    for ha, hb in zip(a["history"], b["history"], strict=True):
+        for k, v in hb.items():
+            if (k.startswith("train/") and not k.endswith("_s")) or k in ("val/exec", "val/reward"):
+                assert ha[k] == v, k
+    wa = torch.load(tmp_path / "with.pt", weights_only=True)["state_dict"]
+    wb = torch.load(tmp_path / "without.pt", weights_only=True)["state_dict"]
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+    assert "val/exact" in a["history"][0] and "val/exact" not in b["history"][0]
+
+
+def test_without_formulas_drops_formula_and_class(data_dir):
+    from ltl_torchrl.data import load_commands
+
+    commands = without_formulas(load_commands(data_dir / "train.jsonl"))
+    assert all(c.formula is None and c.cls is None and c.demos for c in commands)
+
+
+def test_rerun_resumes_with_the_memory(data_dir, tmp_path, capsys):
+    first = run_stage("parser", cfg(data_dir, tmp_path, "resume", optim={"epochs": 2}))
+    state = torch.load(tmp_path / "resume" / "checkpoint.pt", weights_only=False)["state"]
+    assert state["memory"]["memory"], "the IML memory is saved with the checkpoint"
+    again = run_stage("parser", cfg(data_dir, tmp_path, "resume", optim={"epochs": 3}))
+    assert "resumed" in capsys.readouterr().out
+    assert [h["epoch"] for h in again["history"]] == [1, 2, 3]
+    assert again["history"][:2] == first["history"]
+    minutes = [h["time/train_min"] for h in again["history"]]  # the budget spans restarts
+    assert minutes[0] < minutes[1] < minutes[2]
+
+
+@pytest.mark.parametrize("over, message", [
+    (dict(weak={"reward": "bleu"}), "weak.reward"),
+    (dict(weak={"weighting": "softmax"}), "weak.weighting"),
+    (dict(weak={"samples": 0}), "weak.samples"),
+    (dict(method="reinforce", weak={"samples": 1}), "samples >= 2"),
+    (dict(weak={"planner": "/nonexistent/planner.pt"}), "does not exist"),
+    (dict(weak={"planner": __file__}), "weak.planner"),
+])
+def test_bad_weak_settings_fail_before_training(data_dir, tmp_path, over, message):
+    with pytest.raises(ConfigError, match=message):
+        run_stage("parser", cfg(data_dir, tmp_path, "bad", **over))
+
+
+def test_schedules_and_run_names():
+    from ltl_torchrl.trainer.parser import Config
+
+    c = Config(method="iml")
+    c.optim.epochs, c.model.max_len = 11, 12
+    c.weak.epsilon, c.weak.epsilon_final = 0.2, 0.0
+    c.weak.budget_start, c.weak.budget_step, c.weak.budget_every = 5, 3, 2
+    c.loss.gen_coeff, c.weak.gen_warmup = 0.5, 4
+    s = [schedule(c, e) for e in range(11)]
+    assert [x["budget"] for x in s] == [5, 5, 8, 8, 11, 11, 12, 12, 12, 12, 12]
+    assert s[0]["epsilon"] == pytest.approx(0.2) and s[10]["epsilon"] == pytest.approx(0.0)
+    assert [x["gen_coeff"] for x in s[:5]] == pytest.approx([0.125, 0.25, 0.375, 0.5, 0.5])
+    assert [run_tag("iml", True), run_tag("reinforce", "false"), run_tag("supervised", True)] \
+        == ["iml-gen", "rl", "supervised"]
+
+
+@pytest.mark.parametrize("overrides, name", [
+    ([], "parser-iml-gen"),
+    (["method=reinforce"], "parser-rl-gen"),
+    (["method=iml", "model.generator=false", "loss.gen_coeff=0"], "parser-iml"),
+])
+def test_parser_weak_yaml_composes_to_valid_configs(overrides, name):
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from ltl_torchrl.trainer.common import CONFIG_DIR, validate
+    from ltl_torchrl.trainer.parser import Config
+
+    with initialize_config_dir(str(CONFIG_DIR), version_base=None):
+        raw = OmegaConf.to_container(compose("parser_weak", overrides), resolve=True)
+        pipe = OmegaConf.to_container(compose("pipeline"), resolve=True)
+    raw.pop("stage")
+    c = validate(raw, Config, "parser")
+    assert c.run.name == name and c.run.export == f"checkpoints/{name}.pt"
+    assert c.weak.planner == "checkpoints/planner.pt" and c.model.dec_hidden == 128
+    p = pipe["parser"]
+    assert p["method"] == "iml" and p["skip_if_checkpoint"] is False
+    assert not p["run"]["export"].startswith("checkpoints/")  # make run keeps committed models
