@@ -118,25 +118,17 @@ class PlannerA2C:
         policy_head, value_head = actor_critic.module[1], actor_critic.module[2]
         if cfg.kind not in ("a2c", "ppo"):
             raise ValueError(f"loss.kind must be 'a2c' or 'ppo', got {cfg.kind!r}")
+        common = dict(entropy_coeff=cfg.entropy_coeff, critic_coeff=cfg.critic_coeff,
+                      loss_critic_type=cfg.loss_critic_type)
         if cfg.kind == "ppo":  # same heads; the ratio to the collected action_log_prob
             self.loss_module = ClipPPOLoss(
-                policy_head,
-                value_head,
-                clip_epsilon=cfg.clip_epsilon,
-                entropy_coeff=cfg.entropy_coeff,
-                critic_coeff=cfg.critic_coeff,
-                loss_critic_type=cfg.loss_critic_type,
+                policy_head, value_head, clip_epsilon=cfg.clip_epsilon,
                 normalize_advantage=False,  # done once per batch by GAE (average_gae)
+                **common,
             )
             self.loss_module.set_keys(sample_log_prob="action_log_prob")
         else:
-            self.loss_module = A2CLoss(
-                policy_head,
-                value_head,
-                entropy_coeff=cfg.entropy_coeff,
-                critic_coeff=cfg.critic_coeff,
-                loss_critic_type=cfg.loss_critic_type,
-            )
+            self.loss_module = A2CLoss(policy_head, value_head, **common)
 
     @torch.no_grad()
     def advantage(self, data: TensorDictBase) -> TensorDictBase:

@@ -95,3 +95,36 @@ def test_pipeline_checks_every_group_before_running(tmp_path):
     with pytest.raises(ConfigError, match="report"):
         run_stage("pipeline", cfg)
     assert not (tmp_path / "data").exists()  # nothing ran
+
+
+def test_make_reproduce_commands_compose_to_valid_stage_configs():
+    """Every `python -m ltl_torchrl.trainer` line of the Makefile's `reproduce` recipe gives
+    configs the stages accept (the recipe takes an hour, so CI checks its wiring)."""
+    import shlex
+
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from ltl_torchrl.trainer import pipeline
+    from ltl_torchrl.trainer.common import CONFIG_DIR, REPO_ROOT, validate
+    from ltl_torchrl.trainer.stages import stage_module
+
+    text = (REPO_ROOT / "Makefile").read_text().replace("\\\n", " ")
+    recipe = text.split("\nreproduce:")[1].split("\n\n")[0]
+    commands = [shlex.split(line.split("-m ltl_torchrl.trainer", 1)[1])
+                for line in recipe.splitlines() if "-m ltl_torchrl.trainer" in line]
+    assert len(commands) == 2
+    seen = {}
+    for args in commands:
+        name = "pipeline"
+        if args[:1] == ["--config-name"]:
+            name, args = args[1], args[2:]
+        with initialize_config_dir(str(CONFIG_DIR), version_base=None):
+            raw = OmegaConf.to_container(compose(name, args), resolve=True)
+        stage = raw.pop("stage")
+        seen[stage] = raw
+    planner = validate(seen["planner"], stage_module("planner").Config, "planner")
+    pipe = validate(seen["pipeline"], pipeline.Config, "pipeline")
+    data, parser, skip, ev, rep = pipeline.stage_configs(pipe)
+    assert parser["weak"]["planner"] == ev["planner"] == planner.run.export
+    assert not skip and parser["method"] == "iml"
