@@ -144,6 +144,11 @@ def check_config(cfg: Config) -> None:
     if cfg.collector.kind == "multiasync":
         raise ConfigError("collector.kind=multiasync gives stale batches; A2C is on-policy: "
                           "use single or multisync")
+    if (cfg.loss.kind == "ppo" and cfg.collector.kind == "distributed"
+            and cfg.collector.launcher != "mp"):
+        raise ConfigError("loss.kind=ppo needs the collected action_log_prob, which remote "
+                          f"workers (collector.launcher={cfg.collector.launcher}) do not return "
+                          "with torchrl 0.14.1: use loss.kind=a2c train.epochs=1")
     if cfg.optim.name not in ("rmsprop", "adam"):
         raise ConfigError(f"optim.name must be 'rmsprop' or 'adam', got {cfg.optim.name!r}")
     if not 1 <= cfg.train.minibatches <= rows:

@@ -134,8 +134,8 @@ def test_two_node_recipe_on_loopback_trains_the_planner(tmp_path):
     trainer = [
         sys.executable, "-m", "ltl_torchrl.trainer", "--config-name", "planner",
         f"run.root={tmp_path}", "run.name=nodes", "run.export=", "logger.wandb=false",
-        "collector.kind=distributed", "collector.num_workers=2",
-        "++collector.launcher=submitit_delayed", f"++collector.tcp_port={port}",
+        "collector.kind=distributed", "collector.num_workers=2", "loss.kind=a2c",
+        "train.epochs=1", "++collector.launcher=submitit_delayed", f"++collector.tcp_port={port}",
         "env.formulas=[F apple]", "env.n_envs=4", "env.max_nodes=8",
         "collector.frames_per_batch=32", "train.total_frames=96", "train.minibatches=1",
         "eval.per_class=0", "eval.general=0", "eval.interval=0",

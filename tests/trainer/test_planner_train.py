@@ -112,6 +112,10 @@ def test_bad_configs_fail_before_training(tmp_path):
         run(tiny(tmp_path, **{"collector.frames_per_batch": 15}))
     with pytest.raises(ConfigError, match="on-policy"):
         run(tiny(tmp_path, **{"collector.kind": "multiasync"}))
+    with pytest.raises(ConfigError, match="use loss.kind=a2c"):
+        run(tiny(tmp_path, **{"loss.kind": "ppo", "collector.kind": "distributed",
+                              "collector.launcher": "submitit_delayed",
+                              "collector.tcp_port": 29511}))
 
 
 def test_training_sampler_never_draws_a_heldout_formula():
