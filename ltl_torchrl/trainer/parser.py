@@ -28,6 +28,7 @@ from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
+from tqdm.auto import tqdm
 
 from ltl_torchrl.collectors import CollectorConfig
 from ltl_torchrl.data import Command, load_commands
@@ -205,7 +206,9 @@ def _fit(cfg: Config, model, train_epoch: Callable[[int, torch.optim.Optimizer],
             state.load_state_dict(run.resumed["state"])
         epoch0, best, history = (run.resumed[k] for k in ("epoch", "best", "history"))
         print(f"resumed {run.last} at epoch {epoch0}")
-    for epoch in range(epoch0, cfg.optim.epochs):
+    bar = tqdm(range(epoch0, cfg.optim.epochs), desc=cfg.run.name, unit="epoch",
+               initial=epoch0, total=cfg.optim.epochs, disable=None)  # off without a TTY
+    for epoch in bar:
         model.train()
         t0 = time.monotonic()
         sums = train_epoch(epoch, optim)
@@ -222,14 +225,15 @@ def _fit(cfg: Config, model, train_epoch: Callable[[int, torch.optim.Optimizer],
                "time/train_min": run.elapsed() / 60}
         run.logger.log_metrics(row, step=epoch + 1)
         history.append({"epoch": epoch + 1, **row})
-        print(f"epoch {epoch + 1:3d} " + " ".join(
-            f"{k.split('/')[-1]}={v:.4g}" for k, v in row.items()) + (" *" if improved else ""),
-              flush=True)
+        tqdm.write(f"epoch {epoch + 1:3d} " + " ".join(
+            f"{k.split('/')[-1]}={v:.4g}" for k, v in row.items()) + (" *" if improved else ""))
+        bar.set_postfix({f"val_{k}": round(v, 3) for k, v in metrics.items()})
         run.save(model, optim, epoch + 1, best, history,
                  state.state_dict() if state is not None else None)
         if run.out_of_time():
-            print(f"stopping: run.max_minutes={cfg.run.max_minutes} reached")
+            tqdm.write(f"stopping: run.max_minutes={cfg.run.max_minutes} reached")
             break
+    bar.close()
     run.logger.close()
     return {"best": best, "history": history, "checkpoint": str(repo_path(cfg.run.export)),
             "run_dir": str(run.dir)}

@@ -31,6 +31,7 @@ import warnings
 from collections.abc import Sequence
 
 from tensordict import TensorDict
+from tqdm.auto import trange
 
 from ltl_torchrl.collectors import make_collector
 from ltl_torchrl.data import Command
@@ -185,7 +186,8 @@ def train(cfg: Config) -> dict:
                 sums[k] = sums.get(k, 0.0) + v / n
 
         t0 = time.monotonic()
-        for _ in range(per_round):
+        for _ in trange(per_round, desc=f"epoch {epoch + 1}: explore", unit="batch",
+                        leave=False, disable=None):
             batch = next(batches)
             add(explore(batch), per_round)
             if loss is not None:
