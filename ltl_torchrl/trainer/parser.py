@@ -276,15 +276,21 @@ def _trim(batch: TensorDict, **keys: str) -> TensorDict:
     return out
 
 
-def parser_val_metrics(parser: Parser, commands: Sequence[Command], mode: str = "greedy"
-                       ) -> dict[str, float]:
-    """Exact (semantic equivalence) and Exec (all demo traces accepted) of ``mode`` parses."""
+def parser_val_metrics(parser: Parser, commands: Sequence[Command], mode: str = "greedy",
+                       rewards=None) -> dict[str, float]:
+    """Exec (all demo traces accepted) of ``mode`` parses, Exact (semantic equivalence) when
+    every command carries its formula, and the mean reward when ``rewards`` (a
+    ``FormulaRewards`` over ``commands``) is given."""
     preds = parser.parse([c.sentence for c in commands], mode=mode)
-    exact = sum(equivalent(p, c.parsed) for p, c in zip(preds, commands, strict=True))
-    execs = sum(accepts_all(p, [d.trace for d in c.demos])
-                for p, c in zip(preds, commands, strict=True))
     n = max(len(commands), 1)
-    return {"exact": exact / n, "exec": execs / n}
+    out = {"exec": sum(accepts_all(p, [d.trace for d in c.demos])
+                       for p, c in zip(preds, commands, strict=True)) / n}
+    if all(c.formula is not None for c in commands):
+        out["exact"] = sum(equivalent(p, c.parsed)
+                           for p, c in zip(preds, commands, strict=True)) / n
+    if rewards is not None:
+        out["reward"] = float(rewards(list(range(len(commands))), preds).sum()) / n
+    return out
 
 
 def train_supervised(cfg: Config) -> dict:

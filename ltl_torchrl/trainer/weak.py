@@ -39,7 +39,6 @@ from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv
 from ltl_torchrl.losses import SupervisedLoss
 from ltl_torchrl.losses.iml import WEIGHTINGS, PseudoGold
 from ltl_torchrl.losses.reinforce import BASELINES, ParserReinforce
-from ltl_torchrl.ltl import equivalent
 from ltl_torchrl.models import Parser, WordVocab, load_planner, make_parser_actor
 from ltl_torchrl.models.parser import set_sampling
 from ltl_torchrl.models.reward import PlannerScorer
@@ -52,6 +51,7 @@ from ltl_torchrl.trainer.parser import (
     _trim,
     minibatch_epoch,
     optimizer_step,
+    parser_val_metrics,
 )
 
 REWARDS = ("planner", "accept")
@@ -104,19 +104,6 @@ def make_rewards(cfg: Config, commands: Sequence[Command]) -> FormulaRewards:
     return FormulaRewards([[d.trace for d in c.demos] for c in commands], scorer)
 
 
-def weak_val_metrics(parser: Parser, commands: Sequence[Command], rewards: FormulaRewards
-                     ) -> dict[str, float]:
-    """Exec and mean reward of greedy parses (+ Exact when the commands carry formulas)."""
-    preds = parser.parse([c.sentence for c in commands], mode="greedy")
-    r = rewards(list(range(len(commands))), preds)
-    out = {"exec": float((r > 0).float().mean()) if len(commands) else 0.0,
-           "reward": float(r.mean()) if len(commands) else 0.0}
-    if commands and all(c.formula is not None for c in commands):
-        out["exact"] = sum(equivalent(p, c.parsed) for p, c in zip(preds, commands, strict=True)
-                           ) / len(commands)
-    return out
-
-
 class _State:
     """Resumable extra state: the pseudo-gold memory, the learned baseline, the env's RNG."""
 
@@ -145,9 +132,9 @@ def train(cfg: Config) -> dict:
     parser = Parser(WordVocab.build(c.sentence for c in train_cmds), cfg.model)
     print(parser.init_embeddings())
     rewards, val_rewards = make_rewards(cfg, train_cmds), make_rewards(cfg, val)
-    ids = [parser.words.encode(c.sentence, cfg.model.max_words) for c in train_cmds]
     tokens, lengths = parser.words.encode_batch([c.sentence for c in train_cmds],
                                                 cfg.model.max_words)
+    ids = [t[:n].tolist() for t, n in zip(tokens, lengths.tolist(), strict=True)]
     env = ParseEnv(ids, rewards, vocab=parser.formulas, max_len=cfg.model.max_len,
                    batch_size=[w.commands, w.samples], seed=cfg.seed)
     actor = make_parser_actor(parser, cfg.model.max_len, w.epsilon, budget=w.budget_start,
@@ -219,7 +206,8 @@ def train(cfg: Config) -> dict:
 
     state = _State(env, memory, loss)
     try:
-        return _fit(cfg, parser, train_epoch, lambda: weak_val_metrics(parser, val, val_rewards),
+        return _fit(cfg, parser, train_epoch,
+                    lambda: parser_val_metrics(parser, val, rewards=val_rewards),
                     lambda m: (m["exec"], m["reward"]), state=state, params=params)
     finally:
         collector.shutdown()
