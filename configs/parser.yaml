@@ -58,3 +58,4 @@ logger:
   wandb_mode: offline
   project: ltl_torchrl
   tensorboard: false
+  video_interval: 1         # weak methods: rendered executions every N epochs (0: off)

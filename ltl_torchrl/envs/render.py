@@ -2,6 +2,8 @@
 
 Both take a :class:`~ltl_torchrl.envs.Map`, a :class:`~ltl_torchrl.envs.world.World`, or a
 TensorDict with a ``"world"`` entry (``index`` picks the row of a batch).
+:func:`render_execution` replays actions from a map and renders every step: a video for the
+experiment dashboards.
 
 Examples:
     >>> from ltl_torchrl.envs import Map
@@ -11,15 +13,21 @@ Examples:
     ['.......', '...a...', '.......', '...^...', '.......', '.....T.', '.......']
     >>> render_rgb(m).shape
     (240, 224, 3)
+    >>> render_execution(m, ["up", "use"]).shape    # start + 2 steps, TorchRL's [T, C, H, W]
+    torch.Size([3, 3, 180, 168])
 """
 
 from __future__ import annotations
 
+import textwrap
+from collections.abc import Sequence
+
 import numpy as np
+import torch
 
 from ltl_torchrl.envs import world as W
-from ltl_torchrl.envs.maps import Map
-from ltl_torchrl.ltl.symbols import BASE_ATOMS, FACINGS, ITEMS
+from ltl_torchrl.envs.maps import Map, maps_to_layout
+from ltl_torchrl.ltl.symbols import ACTIONS, BASE_ATOMS, FACINGS, ITEMS
 
 CHARS = {"apple": "a", "orange": "o", "pear": "p", "flag": "F", "house": "H", "tree": "T"}
 AGENT_CHARS = {"down": "v", "up": "^", "left": "<", "right": ">"}
@@ -35,6 +43,7 @@ COLOURS = {  # RGB
 }
 BACKGROUND = (242, 242, 242)
 GRID_LINE = (200, 200, 200)
+TEXT = (20, 20, 20)
 AGENT = (40, 40, 40)
 AGENT_MARK = (255, 255, 255)
 
@@ -117,3 +126,47 @@ def render_rgb(state, index: int = 0, cell: int = 32) -> np.ndarray:
             img[top + 2 : top + strip - 1, x : x + strip - 3] = COLOURS[ITEMS[i]]
             x += strip
     return img
+
+
+def _action_id(action: int | str) -> int:
+    """Index into ``ACTIONS`` of an action given by name or index."""
+    i = ACTIONS.index(action) if isinstance(action, str) and action in ACTIONS else action
+    if isinstance(i, str) or not 0 <= int(i) < len(ACTIONS):
+        raise ValueError(f"unknown action {action!r}: use one of {ACTIONS} or its index")
+    return int(i)
+
+
+def _with_caption(frame: np.ndarray, lines: list[str]) -> np.ndarray:
+    """``frame`` under a white band holding ``lines`` of text."""
+    from PIL import Image, ImageDraw
+
+    line_h = 12
+    band = Image.new("RGB", (frame.shape[1], line_h * len(lines) + 4), (255, 255, 255))
+    draw = ImageDraw.Draw(band)
+    for k, line in enumerate(lines):
+        draw.text((3, 2 + k * line_h), line, fill=TEXT)
+    return np.concatenate([np.asarray(band), frame])
+
+
+def render_execution(map_: Map, actions: Sequence[int | str], cell: int = 24,
+                     caption: str | None = None) -> torch.Tensor:
+    """``uint8 [len(actions) + 1, 3, H, W]`` frames (TorchRL's video layout) of the robot
+    executing ``actions`` (names or indices of ``ACTIONS``) from ``map_``: the start, then
+    the world after each action, stepped by :mod:`~ltl_torchrl.envs.world`'s rules.
+
+    With ``caption`` (e.g. the formula), every frame gets a band on top with the caption
+    wrapped to the frame's width and the step's action.
+    """
+    if not isinstance(map_, Map):
+        raise TypeError(f"render_execution replays from a Map, got {type(map_).__name__}")
+    ids = [_action_id(a) for a in actions]
+    world, _ = W.start(*maps_to_layout([map_]))
+    frames = [render_rgb(world, cell=cell)]
+    for a in ids:
+        world, _ = W.step(world, torch.tensor([a]))
+        frames.append(render_rgb(world, cell=cell))
+    if caption is not None:
+        text = textwrap.wrap(caption, max(frames[0].shape[1] // 6, 8))
+        labels = ["start"] + [f"step {t + 1}/{len(ids)}: {ACTIONS[a]}" for t, a in enumerate(ids)]
+        frames = [_with_caption(f, text + [label]) for f, label in zip(frames, labels, strict=True)]
+    return torch.from_numpy(np.stack(frames)).permute(0, 3, 1, 2).contiguous()

@@ -1,13 +1,32 @@
-"""Experiment dashboards through TorchRL loggers: CSV always, wandb (offline by default), TB."""
+"""Experiment dashboards through TorchRL loggers: CSV always, wandb (offline by default), TB.
+
+Scalars, and rendered executions of the robot as videos (:func:`log_executions`).
+"""
 
 from __future__ import annotations
 
+import importlib.util
+import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from torchrl.record.loggers import Logger
+import numpy as np
+import torch
+from torch import Tensor, nn
+from torchrl.record.loggers import Logger, TensorboardLogger, WandbLogger
 from torchrl.record.loggers.csv import CSVLogger
+
+from ltl_torchrl.envs.maps import Map
+from ltl_torchrl.envs.render import render_execution
+from ltl_torchrl.ltl import Formula
+from ltl_torchrl.models import rollout
+from ltl_torchrl.trainer.common import ConfigError
+
+VIDEO_FPS = 2  # one frame per robot step: slow enough to follow
+# the module each logger's ``log_video`` encodes with (TensorBoard's needs moviepy < 2)
+_VIDEO_ENCODER = {WandbLogger: "moviepy", TensorboardLogger: "moviepy.editor"}
 
 
 @dataclass
@@ -18,6 +37,28 @@ class LoggerConfig:
     wandb_mode: str = "offline"  # "offline" (sync later with `wandb sync`) or "online"
     project: str = "ltl_torchrl"
     tensorboard: bool = False
+    video_interval: int = 1  # rendered executions every this many epochs (0: none)
+
+
+def _can_encode(logger: Logger) -> bool:
+    """Whether ``logger.log_video`` can encode a video with what is installed."""
+    module = next((m for cls, m in _VIDEO_ENCODER.items() if isinstance(logger, cls)), None)
+    if module is None:
+        return True
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ImportError:  # the parent package is missing
+        return False
+
+
+def frame_grid(frames: Tensor, cols: int = 7) -> np.ndarray:
+    """``uint8 [H', W', 3]``: the frames ``[T, 3, H, W]`` in rows of ``cols``, a still of a
+    video for dashboards that cannot encode one."""
+    t, c, h, w = frames.shape
+    rows = -(-t // cols)
+    pad = frames.new_full((rows * cols - t, c, h, w), 255)
+    grid = torch.cat([frames, pad]).reshape(rows, cols, c, h, w).permute(0, 3, 1, 4, 2)
+    return grid.reshape(rows * h, cols * w, c).numpy()
 
 
 class Loggers:
@@ -34,6 +75,28 @@ class Loggers:
         for name, value in metrics.items():
             self.log_scalar(name, value, step=step)
 
+    def log_video(self, name: str, frames: Tensor, step: int) -> None:
+        """Log ``frames`` (``uint8 [T, 3, H, W]``) as the video ``name`` at ``step``.
+
+        CSV: ``<csv dir>/videos/<name>_<step>.pt`` (``torch.load`` gives ``[1, T, 3, H, W]``);
+        wandb: a GIF in the media panel; TensorBoard: a GIF. Where the encoder is missing
+        (wandb without moviepy, TensorBoard without ``moviepy.editor``), an image of the
+        frames in a grid instead.
+        """
+        if frames.dtype != torch.uint8 or frames.dim() != 4 or frames.shape[1] != 3:
+            raise ValueError(f"frames must be a uint8 [T, 3, H, W] tensor, got {frames.dtype} "
+                             f"{list(frames.shape)}")
+        for logger in self.loggers:
+            if _can_encode(logger):
+                logger.log_video(name, frames[None], step=step, fps=VIDEO_FPS,
+                                 **({"format": "gif"} if isinstance(logger, WandbLogger) else {}))
+            elif isinstance(logger, WandbLogger):
+                import wandb
+
+                logger.log_metrics({name: wandb.Image(frame_grid(frames))}, step=step)
+            else:
+                logger.experiment.add_image(name, frame_grid(frames), step, dataformats="HWC")
+
     def log_hparams(self, cfg: dict[str, Any]) -> None:
         for logger in self.loggers:
             logger.log_hparams(cfg)
@@ -48,13 +111,12 @@ class Loggers:
 def make_loggers(cfg: LoggerConfig, run_dir: str | Path, exp_name: str) -> Loggers:
     """CSV under ``run_dir/csv``, wandb under ``run_dir/wandb``, TensorBoard under ``run_dir/tb``.
     """
+    if cfg.video_interval < 0:
+        raise ConfigError(f"logger.video_interval must be >= 0 (0: no videos), "
+                          f"got {cfg.video_interval}")
     run_dir = Path(run_dir).absolute()
     loggers: list[Logger] = [CSVLogger(exp_name, log_dir=str(run_dir / "csv"))]
     if cfg.wandb:
-        import os
-
-        from torchrl.record.loggers.wandb import WandbLogger
-
         os.environ.setdefault("WANDB_SILENT", "true")
         loggers.append(
             WandbLogger(
@@ -66,7 +128,18 @@ def make_loggers(cfg: LoggerConfig, run_dir: str | Path, exp_name: str) -> Logge
             )
         )
     if cfg.tensorboard:
-        from torchrl.record.loggers.tensorboard import TensorboardLogger
-
         loggers.append(TensorboardLogger(exp_name, log_dir=str(run_dir / "tb")))
     return Loggers(loggers)
+
+
+def log_executions(logger: Loggers, planner: nn.Module, formulas: Sequence[Formula | str],
+                   maps: Sequence[Map], step: int, tag: str = "exec") -> dict[str, Any]:
+    """Execute each formula on its map with the planner (greedy, at most ``W.HORIZON``
+    steps) and log the rendered execution as the video ``<tag>/<i>``, captioned with the
+    formula and its verdict; returns :func:`~ltl_torchrl.models.rollout`'s output."""
+    out = rollout(planner, formulas, maps, greedy=True)
+    for i, (f, m, actions, ok) in enumerate(
+            zip(formulas, maps, out["actions"], out["success"].tolist(), strict=True)):
+        caption = f"{f} - {'success' if ok else 'failure'}"
+        logger.log_video(f"{tag}/{i}", render_execution(m, actions, caption=caption), step)
+    return out

@@ -49,7 +49,7 @@ from ltl_torchrl.trainer.common import (
     save_config,
     setup,
 )
-from ltl_torchrl.trainer.loggers import LoggerConfig, make_loggers
+from ltl_torchrl.trainer.loggers import LoggerConfig, Loggers, make_loggers
 
 
 @dataclass
@@ -187,12 +187,14 @@ def minibatch_epoch(rb: ReplayBuffer, steps: int, loss_fn: Callable, optim, para
 
 def _fit(cfg: Config, model, train_epoch: Callable[[int, torch.optim.Optimizer], dict],
          validate: Callable[[], dict], key: Callable[[dict], tuple], state=None,
-         params: list | None = None) -> dict:
+         params: list | None = None, show: Callable[[Loggers, int], object] | None = None
+         ) -> dict:
     """The shared epoch loop: ``train_epoch(epoch, optim)``, validation, selection of the best
     epoch (exported to ``run.export``), logs and a resumable checkpoint every epoch.
 
     ``state`` (``state_dict``/``load_state_dict``) is extra resumable training state (the IML
-    memory, a learned baseline); ``params`` default to the model's.
+    memory, a learned baseline); ``params`` default to the model's; ``show(logger, step)``
+    logs media (rendered executions) every ``logger.video_interval`` epochs.
     """
     run = _Run(cfg)
     params = list(model.parameters()) if params is None else params
@@ -224,6 +226,9 @@ def _fit(cfg: Config, model, train_epoch: Callable[[int, torch.optim.Optimizer],
                **{f"val/{k}": v for k, v in metrics.items()}, "time/epoch_s": time.monotonic() - t0,
                "time/train_min": run.elapsed() / 60}
         run.logger.log_metrics(row, step=epoch + 1)
+        every = cfg.logger.video_interval
+        if show is not None and every > 0 and (epoch + 1) % every == 0:
+            show(run.logger, epoch + 1)
         history.append({"epoch": epoch + 1, **row})
         tqdm.write(f"epoch {epoch + 1:3d} " + " ".join(
             f"{k.split('/')[-1]}={v:.4g}" for k, v in row.items()) + (" *" if improved else ""))

@@ -19,6 +19,8 @@ Schedules per epoch: the curriculum on the sampling budget (``budget_start`` tok
 ``budget_step`` every ``budget_every`` epochs), ε from ``epsilon`` to ``epsilon_final``, α
 warm-up. Selection: validation Exec of greedy parses, ties broken by their validation reward
 — no formula is needed (validation Exact is logged when the file has formulas).
+Every ``logger.video_interval`` epochs the dashboards get the planner's rendered execution of
+the greedy parses of two validation commands (``val/exec/<i>``).
 """
 
 from __future__ import annotations
@@ -39,11 +41,18 @@ from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv
 from ltl_torchrl.losses import SupervisedLoss
 from ltl_torchrl.losses.iml import WEIGHTINGS, PseudoGold
 from ltl_torchrl.losses.reinforce import BASELINES, ParserReinforce
-from ltl_torchrl.models import Parser, WordVocab, load_planner, make_parser_actor
+from ltl_torchrl.models import (
+    CompositionalPlanner,
+    Parser,
+    WordVocab,
+    load_planner,
+    make_parser_actor,
+)
 from ltl_torchrl.models.parser import set_sampling
 from ltl_torchrl.models.reward import PlannerScorer
 from ltl_torchrl.trainer.checkpoint import CheckpointError
 from ltl_torchrl.trainer.common import ConfigError, repo_path, require_file
+from ltl_torchrl.trainer.loggers import log_executions
 from ltl_torchrl.trainer.parser import (
     Config,
     _fit,
@@ -55,6 +64,7 @@ from ltl_torchrl.trainer.parser import (
 )
 
 REWARDS = ("planner", "accept")
+VIDEO_COMMANDS = 2  # validation commands whose execution is logged (logger.video_interval)
 
 
 def check(cfg: Config) -> None:
@@ -88,20 +98,34 @@ def schedule(cfg: Config, epoch: int) -> dict[str, float]:
     return {"epsilon": eps, "budget": budget, "gen_coeff": alpha}
 
 
-def make_rewards(cfg: Config, commands: Sequence[Command]) -> FormulaRewards:
-    """``R(z, E)`` for ``commands`` (cached): acceptance, then the planner's likelihood."""
-    scorer = None
-    if cfg.weak.reward == "planner":
-        path = require_file(repo_path(cfg.weak.planner), "weak.planner checkpoint")
-        try:
-            planner = load_planner(path)
-        except (CheckpointError, ValueError, KeyError, RuntimeError, EOFError,
-                pickle.UnpicklingError) as err:
-            reason = str(err).splitlines()[0] if str(err) else type(err).__name__
-            raise ConfigError(f"weak.planner {path} is not a planner checkpoint: {reason}"
-                              ) from None
-        scorer = PlannerScorer(planner, [c.demos for c in commands])
+def reward_planner(cfg: Config) -> CompositionalPlanner | None:
+    """The planner of ``R(z, E)`` (``weak.planner``), or ``None`` with ``weak.reward=accept``."""
+    if cfg.weak.reward != "planner":
+        return None
+    path = require_file(repo_path(cfg.weak.planner), "weak.planner checkpoint")
+    try:
+        return load_planner(path)
+    except (CheckpointError, ValueError, KeyError, RuntimeError, EOFError,
+            pickle.UnpicklingError) as err:
+        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise ConfigError(f"weak.planner {path} is not a planner checkpoint: {reason}") from None
+
+
+def make_rewards(commands: Sequence[Command], planner: CompositionalPlanner | None
+                 ) -> FormulaRewards:
+    """``R(z, E)`` for ``commands`` (cached): acceptance, then the planner's likelihood (only
+    acceptance without a planner)."""
+    scorer = None if planner is None else PlannerScorer(planner, [c.demos for c in commands])
     return FormulaRewards([[d.trace for d in c.demos] for c in commands], scorer)
+
+
+def show_executions(parser: Parser, planner: CompositionalPlanner, commands: Sequence[Command]):
+    """``show(logger, step)`` for ``_fit``: the planner's execution of the parser's greedy
+    parse of the first ``VIDEO_COMMANDS`` commands, each on its first demonstration's map."""
+    shown = list(commands[:VIDEO_COMMANDS])
+    sentences, maps = [c.sentence for c in shown], [c.demos[0].map for c in shown]
+    return lambda logger, step: log_executions(
+        logger, planner, parser.parse(sentences, mode="greedy"), maps, step, tag="val/exec")
 
 
 class _State:
@@ -131,7 +155,8 @@ def train(cfg: Config) -> dict:
     w = cfg.weak
     parser = Parser(WordVocab.build(c.sentence for c in train_cmds), cfg.model)
     print(parser.init_embeddings())
-    rewards, val_rewards = make_rewards(cfg, train_cmds), make_rewards(cfg, val)
+    planner = reward_planner(cfg)
+    rewards, val_rewards = make_rewards(train_cmds, planner), make_rewards(val, planner)
     tokens, lengths = parser.words.encode_batch([c.sentence for c in train_cmds],
                                                 cfg.model.max_words)
     ids = [t[:n].tolist() for t, n in zip(tokens, lengths.tolist(), strict=True)]
@@ -208,6 +233,7 @@ def train(cfg: Config) -> dict:
     try:
         return _fit(cfg, parser, train_epoch,
                     lambda: parser_val_metrics(parser, val, rewards=val_rewards),
-                    lambda m: (m["exec"], m["reward"]), state=state, params=params)
+                    lambda m: (m["exec"], m["reward"]), state=state, params=params,
+                    show=None if planner is None else show_executions(parser, planner, val))
     finally:
         collector.shutdown()
