@@ -1,4 +1,5 @@
-# Planner pretraining with A2C (SPEC §4): python -m ltl_torchrl.trainer --config-name planner
+# Planner pretraining (SPEC §4): python -m ltl_torchrl.trainer --config-name planner
+# Defaults: the recipe of checkpoints/planner.pt, imitation of the oracle then (optionally) A2C/PPO.
 # Every value of the schema (ltl_torchrl/trainer/planner.py: Config) is named here once.
 # Released settings (Kuo et al.) differ where marked `released:`; docs/planner.md says why.
 defaults:
@@ -51,6 +52,14 @@ loss:
   kind: ppo  # ppo (ClipPPOLoss, session 2) or a2c (TorchRL A2CLoss: checkpoints/planner.pt)
   clip_epsilon: 0.2  # kind=ppo only
 
+imitation:  # behaviour cloning of oracle demonstrations before A2C/PPO (docs/planner.md)
+  epochs: 10  # 0: off (the released code: RL only)
+  demos: 80000
+  batch_size: 128
+  lr: 1.0e-3  # then optim.lr for A2C/PPO
+  max_grad_norm: 5.0
+  critic_coeff: 0.5
+
 optim:
   name: adam  # released: rmsprop
   lr: 1.0e-3
@@ -61,7 +70,8 @@ optim:
 
 train:
   total_frames: 5000000
-  max_minutes: 42  # wall-clock budget of the training loop (resumes count)
+  max_minutes: 0  # A2C/PPO budget after imitation (resumes count); 0: none, as checkpoints/planner.pt
+                  # (fine-tuning measured neutral to harmful, docs/planner.md); RL only: 42
   minibatches: 16  # 16 updates of 128 frames per 2048-frame batch (released: 1 update)
   epochs: 2  # passes over each batch (checkpoints/planner.pt: 1)
   entropy_coeff_final: 0.01
@@ -77,6 +87,7 @@ logger:
   wandb_mode: offline
   project: ltl_torchrl
   tensorboard: false
+  video_interval: 1  # rendered executions of two held-out items every N evaluations (0: off)
 
 run:
   root: runs

@@ -220,13 +220,21 @@ def read_scalars(run: str | Path, name: str) -> list[tuple[int, float]]:
 
 def plot_curve(run: str | Path, out: str | Path) -> Path:
     """The learning curve of a run: training success (sampled policy, all training formulas,
-    smoothed) and greedy held-out success (six classes pooled, general) against frames."""
+    smoothed) and greedy held-out success (six classes pooled, general) against frames; for a
+    run of imitation epochs only, held-out success and NLL against epochs."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     train = read_scalars(run, "train/success_rate")
+    if not train and read_scalars(run, "imitation/eval_classes"):  # imitation only: per epoch
+        from ltl_torchrl.eval.report import plot_scalars
+
+        return plot_scalars(Path(run), Path(out), ("imitation/eval_classes",
+                                                   "imitation/eval_general"),
+                            ("imitation/loss_imitation",), left_label="held-out success",
+                            right_label="imitation NLL", title=f"{Path(run).name}: imitation")
     if not train:
         raise EvalError(f"no logged scalars under {run}/csv (is it a planner run directory?)")
     fig, ax = plt.subplots(figsize=(7, 4))

@@ -38,7 +38,8 @@ from ltl_torchrl.models.planner import (
     flatten_observation,
 )
 
-__all__ = ["as_planner_net", "planner_formulas", "rollout", "score"]
+__all__ = ["as_planner_net", "planner_formulas", "replay_observations", "rollout", "score",
+           "teacher_forced"]
 
 _CLOSER = frozenset(CLOSER)
 
@@ -86,6 +87,27 @@ def _trees(net: CompositionalPlanner, formulas: list[Formula], max_nodes: int | 
     return {k: td[k] for k in _TREE_FIELDS}
 
 
+def replay_observations(grid: Tensor, agent: Tensor, facing: Tensor, actions: Tensor) -> Tensor:
+    """The planner's observations ``[N, T, D]`` before each of the actions ``[N, T]``, replayed
+    in the world from the layouts ``(grid [N, 7, 7], agent [N, 2], facing [N])``."""
+    world, obs = W.start(grid, agent, facing)
+    seq = []
+    for t in range(actions.shape[1]):
+        seq.append(flatten_observation(obs.window, obs.inventory, obs.facing))
+        if t + 1 < actions.shape[1]:
+            world, obs = W.step(world, actions[:, t])
+    return torch.stack(seq, 1)
+
+
+def teacher_forced(net: CompositionalPlanner, obs: Tensor, tree: Mapping[str, Tensor]) -> Tensor:
+    """Root embeddings ``[N, T, G]`` of the planner unrolled over observation sequences
+    ``[N, T, D]`` from a zero state, each row under one formula (tree fields ``[N, ...]``);
+    ``net.actor`` / ``net.critic`` read them."""
+    n, t_len = obs.shape[:2]
+    tree = {k: tree[k].unsqueeze(1).expand(n, t_len, *tree[k].shape[1:]) for k in _TREE_FIELDS}
+    return net.unroll(obs, tree, return_states=False)[0]
+
+
 def score(planner: nn.Module, formulas: Sequence[Formula | str],
           maps: Sequence[Map | Mapping | str], actions: Sequence[Sequence[int | str]],
           *, grounded: bool | None = None, max_nodes: int | None = None,
@@ -120,17 +142,11 @@ def score(planner: nn.Module, formulas: Sequence[Formula | str],
     for i, a in enumerate(acts):
         padded[i, : len(a)] = torch.tensor(a, dtype=torch.int64)
     padded = padded.to(dev)  # steps past a demonstration's end take action 0; ignored
-    world, obs = W.start(*_layout(maps, dev))
-    obs_seq = []
-    for t in range(t_len):
-        obs_seq.append(flatten_observation(obs.window, obs.inventory, obs.facing))
-        if t + 1 < t_len:
-            world, obs = W.step(world, padded[:, t])
+    obs = replay_observations(*_layout(maps, dev), padded)
     tree = _trees(net, planner_formulas(formulas, grounded), max_nodes)
-    tree = {k: v.unsqueeze(1).expand(n, t_len, *v.shape[1:]) for k, v in tree.items()}
     with torch.set_grad_enabled(grad):
-        emb, _, _ = net.unroll(torch.stack(obs_seq, 1), tree, return_states=False)
-        logp = torch.log_softmax(net.actor(emb), -1).gather(-1, padded.unsqueeze(-1))[..., 0]
+        logp = torch.log_softmax(net.actor(teacher_forced(net, obs, tree)), -1)
+        logp = logp.gather(-1, padded.unsqueeze(-1))[..., 0]
     return [logp[i, :k] for i, k in enumerate(lengths)]
 
 

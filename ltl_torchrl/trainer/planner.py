@@ -1,19 +1,23 @@
-"""Pretrain the compositional planner with A2C on random formulas and maps (SPEC §4).
+"""Pretrain the compositional planner: imitation of the oracle, then A2C/PPO (SPEC §4).
 
     python -m ltl_torchrl.trainer --config-name planner [key=value ...]
 
 The loop, in TorchRL's sota-implementations style (factories in :mod:`.planner_utils`, the
-advantage and loss in :mod:`ltl_torchrl.losses.a2c`)::
+losses in :mod:`ltl_torchrl.losses.a2c` and :mod:`ltl_torchrl.losses.imitation`)::
 
+    for epoch in imitation.epochs:              # behaviour cloning (0 epochs: RL only)
+        for batch in length_batches(demos):     # oracle demonstrations, similar lengths
+            update(PlannerImitation(batch))     # teacher-forced NLL + critic regression
     for data in collector:                      # [N, T] frames of CraftTaskEnv episodes
         a2c.advantage(data)                     # no grad: values from stored states, GAE
-        losses = update(data)                   # A2CLoss, full batch or row minibatches
+        losses = update(data)                   # A2CLoss / ClipPPOLoss, row minibatches
         log(losses, episode statistics, fps)    # CSV + wandb (offline)
         every eval.interval: greedy success on the held-out sets
         every run.checkpoint_interval: atomic runs/<name>/checkpoint.pt
 
 Restarting the same command continues from ``runs/<name>/checkpoint.pt`` (model, optimizer,
-iteration, frames, RNG states, training time); ``run.resume=false`` starts over. At the end the
+imitation epochs, iteration, frames, RNG states, training time; the demonstrations are cached
+in ``runs/<name>/demos.pt``); ``run.resume=false`` starts over. At the end the
 planner is evaluated on the held-out sets (greedy planner, uniform random policy; the oracle
 is 100% by construction) and, with ``run.export=PATH``, written as a ``load_planner`` file with
 a ``.json`` summary beside it.
@@ -38,15 +42,17 @@ from tensordict import TensorDict, TensorDictBase
 from ltl_torchrl.collectors.factory import CollectorConfig, make_collector
 from ltl_torchrl.envs.maps import Map
 from ltl_torchrl.losses.a2c import LOSS_KEYS, A2CConfig, PlannerA2C
+from ltl_torchrl.losses.imitation import IMITATION_KEYS, PlannerImitation, length_batches
 from ltl_torchrl.models.planner import CompositionalPlanner, PlannerConfig
 from ltl_torchrl.trainer.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from ltl_torchrl.trainer.common import ConfigError, run_dir, save_config, setup
-from ltl_torchrl.trainer.loggers import LoggerConfig, make_loggers
+from ltl_torchrl.trainer.loggers import LoggerConfig, log_executions, make_loggers
 from ltl_torchrl.trainer.planner_utils import (
     EnvConfig,
     EvalItem,
     env_factory,
     make_actor_critic,
+    make_demos,
     make_heldout_sets,
     run_episodes,
     success_table,
@@ -96,6 +102,19 @@ class TrainConfig:
 
 
 @dataclass
+class ImitationConfig:
+    """The ``imitation`` group: behaviour cloning of oracle demonstrations before A2C/PPO
+    (:mod:`ltl_torchrl.losses.imitation`; beyond the paper, ``epochs=0`` turns it off)."""
+
+    epochs: int = 0  # passes over the demonstrations (0: none, as the released code)
+    demos: int = 20000  # oracle demonstrations of training formulas, cached in the run dir
+    batch_size: int = 256  # demonstrations per Adam step (of similar length)
+    lr: float = 1.0e-3  # learning rate of these steps (then optim.lr for A2C/PPO)
+    max_grad_norm: float = 5.0  # gradient clipping of these steps
+    critic_coeff: float = 0.5  # weight of the critic's regression on the demo returns
+
+
+@dataclass
 class EvalConfig:
     """The ``eval`` group: held-out sets (``planner_utils``) and how often to evaluate."""
 
@@ -126,6 +145,7 @@ class Config:
     model: ModelConfig = field(default_factory=ModelConfig)
     collector: CollectorConfig = field(default_factory=CollectorConfig)
     loss: A2CConfig = field(default_factory=A2CConfig)
+    imitation: ImitationConfig = field(default_factory=ImitationConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
@@ -155,6 +175,10 @@ def check_config(cfg: Config) -> None:
         raise ConfigError(f"train.minibatches must be in [1, {rows}]")
     if cfg.train.epochs < 1:
         raise ConfigError("train.epochs must be >= 1")
+    if cfg.imitation.epochs < 0 or cfg.imitation.epochs and (
+            cfg.imitation.demos < 1 or cfg.imitation.batch_size < 1):
+        raise ConfigError("imitation.epochs must be >= 0, and with epochs > 0 imitation.demos "
+                          "and imitation.batch_size must be >= 1")
     if cfg.loss.kind not in ("a2c", "ppo"):
         raise ConfigError(f"loss.kind must be 'a2c' or 'ppo', got {cfg.loss.kind!r}")
 
@@ -175,6 +199,8 @@ class Progress:
     iteration: int = 0
     frames: int = 0
     elapsed: float = 0.0  # seconds of training, summed over restarts
+    imitation_epoch: int = 0  # behaviour-cloning epochs done
+    imitation_elapsed: float = 0.0  # their seconds, summed over restarts
     last_eval: dict[str, float] = field(default_factory=dict)
 
 
@@ -285,6 +311,55 @@ def heldout_items(cfg: Config, directory: Path) -> list[EvalItem]:
     return items
 
 
+# ------------------------------------------------------------------------------ imitation
+def oracle_demos(cfg: Config, directory: Path) -> TensorDict:
+    """The ``imitation.demos`` demonstrations, cached in ``directory/demos.pt`` (made again when
+    the settings that define them change)."""
+    key = {"demos": cfg.imitation.demos, "seed": cfg.seed, "env": dataclasses.asdict(cfg.env)}
+    path = directory / "demos.pt"
+    if path.is_file():
+        cached = load_checkpoint(path, kind="planner_demos")
+        if cached["key"] == key:
+            return cached["demos"]
+    t0 = time.perf_counter()
+    demos = make_demos(cfg.env, cfg.imitation.demos, seed=cfg.seed + 104_729, progress=True)
+    seconds = round(time.perf_counter() - t0, 1)
+    print(f"[planner] {cfg.imitation.demos} oracle demonstrations in {seconds} s", flush=True)
+    save_checkpoint(path, {"kind": "planner_demos", "key": key, "demos": demos,
+                           "seconds": seconds})
+    return demos
+
+
+def imitate(cfg: Config, net: CompositionalPlanner, optim, update, progress: Progress,
+            items: list[EvalItem], directory: Path, logger, checkpoint) -> None:
+    """Behaviour-cloning epochs until ``imitation.epochs`` are done (each logged under
+    ``imitation/``, evaluated on the held-out sets and checkpointed)."""
+    demos = oracle_demos(cfg, directory)
+    loss_fn = PlannerImitation(net, cfg.loss.gamma, cfg.imitation.critic_coeff)
+    for group in optim.param_groups:
+        group["lr"] = cfg.imitation.lr
+    while progress.imitation_epoch < cfg.imitation.epochs:
+        t0 = time.perf_counter()
+        gen = torch.Generator().manual_seed(cfg.seed + 31 * progress.imitation_epoch)
+        batches = length_batches(demos["length"], cfg.imitation.batch_size, gen)
+        losses = torch.stack([update(loss_fn(demos[rows]), IMITATION_KEYS, "accuracy",
+                                     max_grad_norm=cfg.imitation.max_grad_norm)
+                              for rows in batches]).mean()
+        progress.imitation_epoch += 1
+        progress.imitation_elapsed += time.perf_counter() - t0
+        metrics = {f"imitation/{k}": v.item() for k, v in losses.items()}
+        metrics |= {k.replace("eval/", "imitation/eval_"): v
+                    for k, v in evaluate(net, items, cfg.eval.seed).items()}
+        metrics["imitation/elapsed_min"] = progress.imitation_elapsed / 60
+        logger.log_metrics(metrics, step=progress.imitation_epoch)
+        print(f"[planner] imitation epoch {progress.imitation_epoch}/{cfg.imitation.epochs} "
+              f"nll {metrics['imitation/loss_imitation']:.3f} "
+              f"accuracy {metrics['imitation/accuracy']:.3f} | eval classes "
+              f"{metrics.get('imitation/eval_classes', math.nan):.3f} general "
+              f"{metrics.get('imitation/eval_general', math.nan):.3f}", flush=True)
+        checkpoint()
+
+
 # ------------------------------------------------------------------------------ the loop
 def run(cfg: Config) -> dict[str, Any]:
     """Train (or continue training) and return the final metrics."""
@@ -328,15 +403,15 @@ def run(cfg: Config) -> dict[str, Any]:
         a2c.loss_module.entropy_coeff.fill_(coeff)
         return {"train/lr": lr, "train/entropy_coeff": coeff}
 
-    def update(batch: TensorDictBase) -> TensorDict:
-        """One gradient step on ``batch``; the detached losses."""
-        losses = a2c(batch)
-        total = sum(losses[k] for k in LOSS_KEYS)
+    def update(losses: TensorDict, keys=LOSS_KEYS, *extra: str,
+               max_grad_norm: float = cfg.optim.max_grad_norm) -> TensorDict:
+        """One gradient step on the sum of ``losses[keys]``; the detached losses."""
+        total = sum(losses[k] for k in keys)
         optim.zero_grad(set_to_none=True)
         total.backward()
-        grad_norm = torch.nn.utils.clip_grad_norm_(params, cfg.optim.max_grad_norm)
+        grad_norm = torch.nn.utils.clip_grad_norm_(params, max_grad_norm)
         optim.step()
-        return losses.select(*LOSS_KEYS, "entropy").detach().set("grad_norm", grad_norm)
+        return losses.select(*keys, *extra).detach().set("grad_norm", grad_norm)
 
     def checkpoint() -> None:
         save_state(ckpt_path, net, optim, progress, cfg)
@@ -346,6 +421,8 @@ def run(cfg: Config) -> dict[str, Any]:
         return (progress.frames >= cfg.train.total_frames
                 or (minutes is not None and progress.elapsed >= 60 * minutes))
 
+    if progress.imitation_epoch < cfg.imitation.epochs:
+        imitate(cfg, net, optim, update, progress, items, directory, logger, checkpoint)
     collector = None
     if not out_of_budget():
         collector = make_collector(cfg.collector, env_factory(cfg.env, planner_cfg),
@@ -368,10 +445,10 @@ def run(cfg: Config) -> dict[str, Any]:
             losses = []
             for _ in range(cfg.train.epochs):
                 if cfg.train.minibatches == 1:
-                    losses.append(update(inputs))
+                    losses.append(update(a2c(inputs), LOSS_KEYS, "entropy"))
                 else:
                     rows = torch.randperm(data.shape[0]).chunk(cfg.train.minibatches)
-                    losses += [update(inputs[r]) for r in rows]
+                    losses += [update(a2c(inputs[r]), LOSS_KEYS, "entropy") for r in rows]
             update_time = time.perf_counter() - t0
             if collector is not None and cfg.collector.kind != "single":
                 collector.update_policy_weights_()
@@ -389,6 +466,11 @@ def run(cfg: Config) -> dict[str, Any]:
             if cfg.eval.interval and progress.iteration % cfg.eval.interval == 0:
                 progress.last_eval = evaluate(net, items, cfg.eval.seed)
                 metrics |= progress.last_eval
+                if (cfg.logger.video_interval and items and (progress.iteration
+                        // cfg.eval.interval) % cfg.logger.video_interval == 0):
+                    shown = items[:2]
+                    log_executions(logger, net, [it.formula for it in shown],
+                                   [it.map for it in shown], progress.frames, tag="eval/exec")
             logger.log_metrics(metrics, step=progress.frames)
             print(_line(progress, metrics), flush=True)
 
@@ -412,6 +494,8 @@ def run(cfg: Config) -> dict[str, Any]:
         "frames": progress.frames,
         "training_time_s": round(progress.elapsed, 1),
         "fps": round(progress.frames / max(progress.elapsed, 1e-9), 1),
+        "imitation_epochs": progress.imitation_epoch,
+        "imitation_time_s": round(progress.imitation_elapsed, 1),
         "metrics": final,
         "oracle": "100% on every held-out set (items are kept only where the oracle succeeds)",
         "heldout_sets": {name: sum(it.cls == name for it in items)

@@ -21,6 +21,7 @@ within the horizon and the formula is not already satisfied at step 0: the oracl
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import json
@@ -30,16 +31,18 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch
+from tensordict import TensorDict
 from torchrl.envs import Compose, InitTracker, TransformedEnv
+from tqdm import tqdm
 
 from ltl_torchrl.data.oracle import solve_batch
 from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.craft import CraftEnv
-from ltl_torchrl.envs.formula_tensors import FormulaTrees
-from ltl_torchrl.envs.maps import Map, layout_to_maps
+from ltl_torchrl.envs.formula_tensors import FORMULA_KEY, FormulaTrees, tree_tensors
+from ltl_torchrl.envs.maps import Map, layout_to_maps, maps_to_layout
 from ltl_torchrl.envs.task import CraftTaskEnv
 from ltl_torchrl.ltl import CLASSES, Formula, ground, parse, sample_formula, sample_general
-from ltl_torchrl.ltl.symbols import BASE_ATOMS
+from ltl_torchrl.ltl.symbols import ACTIONS, BASE_ATOMS
 from ltl_torchrl.models.planner import (
     CompositionalPlanner,
     PlannerActorCritic,
@@ -237,6 +240,44 @@ def draw_feasible_maps(
                 break
         out.append(found)
     return out
+
+
+def make_demos(cfg: EnvConfig, n: int, seed: int, candidates: int = 2,
+               progress: bool = False) -> TensorDict:
+    """``n`` oracle demonstrations for :class:`~ltl_torchrl.losses.imitation.PlannerImitation`:
+    formulas of the training sampler (never held-out ones), each on a fresh map on which the
+    oracle satisfies it (one of ``candidates`` tried; formulas none of them makes feasible are
+    skipped), deterministic given ``seed``. A TensorDict ``[n]``: ``grid``, ``agent``,
+    ``facing``, ``action [n, horizon]`` (zero-padded), ``length`` and the ``"formula"`` trees.
+    With ``cfg.formulas`` set, the formulas are drawn from those, as the env does."""
+    rng, gen = random.Random(seed), torch.Generator().manual_seed(seed)
+    if cfg.formulas:  # the env's fixed formulas, as make_env
+        fixed = [parse(f) for f in cfg.formulas]
+        sampler = lambda r: r.choice(fixed)  # noqa: E731
+    else:
+        sampler = TrainingFormulas(dataclasses.replace(cfg, feasible_only=False))
+    formulas: list[Formula] = []
+    maps: list[Map] = []
+    actions: list[list[int]] = []
+    with tqdm(total=n, desc="oracle demos", unit="demo", disable=None if progress else True) as bar:
+        while len(formulas) < n:
+            batch = [sampler(rng) for _ in range(min(1000, 2 * (n - len(formulas)) + 8))]
+            for f, hit in zip(batch, draw_feasible_maps(batch, gen, candidates, cfg.horizon),
+                              strict=True):
+                if hit is not None and len(formulas) < n:
+                    formulas.append(ground(f))
+                    maps.append(hit[0])
+                    actions.append([ACTIONS.index(a) for a in hit[1]])
+                    bar.update()
+    grid, agent, facing = maps_to_layout(maps)
+    padded = torch.zeros(n, cfg.horizon, dtype=torch.int64)
+    for i, a in enumerate(actions):
+        padded[i, : len(a)] = torch.tensor(a, dtype=torch.int64)
+    return TensorDict({
+        "grid": grid, "agent": agent, "facing": facing, "action": padded,
+        "length": torch.tensor([len(a) for a in actions], dtype=torch.int64),
+        FORMULA_KEY: tree_tensors(formulas, cfg.max_nodes)[FORMULA_KEY],
+    }, [n])
 
 
 def make_heldout_sets(

@@ -102,3 +102,21 @@ def test_foreign_or_mismatched_checkpoints_are_refused(checkpoint, tmp_path, cap
     garbage = write(tmp_path / "garbage.pt", "not a torch file")
     msg = _error(capsys, ["planner", "--checkpoint", str(garbage), "--formulas", str(formulas)])
     assert "garbage.pt" in msg
+
+
+def test_learning_curve_of_an_imitation_only_run_is_per_epoch(tmp_path, capsys):
+    """A run of imitation epochs only (no RL frames) gets its per-epoch curve; a directory
+    without planner scalars is one clear error."""
+    run = tmp_path / "bc"
+    scalars = run / "csv" / "bc" / "scalars" / "imitation"
+    scalars.mkdir(parents=True)
+    for name, values in {"eval_classes": [0.5, 0.8], "eval_general": [0.4, 0.7],
+                         "loss_imitation": [1.2, 0.6]}.items():
+        write(scalars / f"{name}.csv", "".join(f"{i + 1},{v}\n" for i, v in enumerate(values)))
+    out = tmp_path / "curve.png"
+    assert main(["planner-curve", "--run", str(run), "--out", str(out)]) == 0
+    assert out.stat().st_size > 1000
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["planner-curve", "--run", str(empty), "--out", str(out)]) == 2
+    assert "no logged scalars" in capsys.readouterr().err

@@ -107,7 +107,29 @@ def test_checkpoint_of_another_architecture_fails_clearly(tmp_path):
     assert CheckpointError in USER_ERRORS  # the CLI prints it as one `error:` line, exit 2
 
 
+def test_imitation_epochs_run_first_resume_and_reuse_the_cached_demos(tmp_path):
+    """Behaviour cloning before A2C: its epochs are counted in the checkpoint, a restart with
+    more epochs continues from there on the cached oracle demonstrations, and the dashboards
+    log one ``imitation/`` row per epoch."""
+    bc = {"imitation.demos": 24, "imitation.batch_size": 8}
+    first = run(tiny(tmp_path, iterations=1, **bc, **{"imitation.epochs": 1}))
+    ckpt = load_checkpoint(tmp_path / "tiny" / "checkpoint.pt", kind="planner")
+    assert ckpt["progress"]["imitation_epoch"] == 1 and first["iteration"] == 1
+    demos = tmp_path / "tiny" / "demos.pt"
+    stamp = demos.stat().st_mtime_ns
+    assert load_checkpoint(demos, kind="planner_demos")["demos"].shape == (24,)
+    run(tiny(tmp_path, iterations=2, **bc, **{"imitation.epochs": 3}))
+    ckpt = load_checkpoint(tmp_path / "tiny" / "checkpoint.pt", kind="planner")
+    assert ckpt["progress"]["imitation_epoch"] == 3 and ckpt["progress"]["iteration"] == 2
+    assert demos.stat().st_mtime_ns == stamp  # not made again
+    assert [s for s, _ in _scalars(tmp_path, "tiny", "imitation/loss_imitation")] == [1, 2, 3]
+    nll = [v for _, v in _scalars(tmp_path, "tiny", "imitation/loss_imitation")]
+    assert nll[-1] < nll[0]  # three epochs on 24 demonstrations fit them better
+
+
 def test_bad_configs_fail_before_training(tmp_path):
+    with pytest.raises(ConfigError, match="imitation.epochs"):
+        run(tiny(tmp_path, **{"imitation.epochs": -1}))
     with pytest.raises(ConfigError, match="multiple of"):
         run(tiny(tmp_path, **{"collector.frames_per_batch": 15}))
     with pytest.raises(ConfigError, match="on-policy"):
@@ -183,7 +205,7 @@ def _command(root: Path, iterations: int) -> list[str]:
         f"run.root={root}", "run.name=killed", "run.checkpoint_interval=1", "run.export=",
         "env.formulas=[F apple]", f"env.n_envs={n}", "env.max_nodes=8",
         f"collector.frames_per_batch={n * t}", f"train.total_frames={n * t * iterations}",
-        "train.minibatches=1",
+        "train.minibatches=1", "train.max_minutes=null", "imitation.epochs=0",
         "eval.per_class=0", "eval.general=0", "eval.interval=0", "logger.wandb=false",
     ]
 
