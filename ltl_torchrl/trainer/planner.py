@@ -311,6 +311,17 @@ def heldout_items(cfg: Config, directory: Path) -> list[EvalItem]:
     return items
 
 
+def show_executions(cfg: Config, net: CompositionalPlanner, items: list[EvalItem], logger,
+                    count: int, step: int, tag: str) -> None:
+    """Rendered greedy executions of the first two held-out items, every
+    ``logger.video_interval``-th evaluation (``count`` evaluations so far)."""
+    every = cfg.logger.video_interval
+    if items and every > 0 and count % every == 0:
+        shown = items[:2]
+        log_executions(logger, net, [it.formula for it in shown], [it.map for it in shown],
+                       step, tag=tag)
+
+
 # ------------------------------------------------------------------------------ imitation
 def oracle_demos(cfg: Config, directory: Path) -> TensorDict:
     """The ``imitation.demos`` demonstrations, cached in ``directory/demos.pt`` (made again when
@@ -352,6 +363,8 @@ def imitate(cfg: Config, net: CompositionalPlanner, optim, update, progress: Pro
                     for k, v in evaluate(net, items, cfg.eval.seed).items()}
         metrics["imitation/elapsed_min"] = progress.imitation_elapsed / 60
         logger.log_metrics(metrics, step=progress.imitation_epoch)
+        show_executions(cfg, net, items, logger, progress.imitation_epoch,
+                        progress.imitation_epoch, "imitation/exec")
         print(f"[planner] imitation epoch {progress.imitation_epoch}/{cfg.imitation.epochs} "
               f"nll {metrics['imitation/loss_imitation']:.3f} "
               f"accuracy {metrics['imitation/accuracy']:.3f} | eval classes "
@@ -466,11 +479,8 @@ def run(cfg: Config) -> dict[str, Any]:
             if cfg.eval.interval and progress.iteration % cfg.eval.interval == 0:
                 progress.last_eval = evaluate(net, items, cfg.eval.seed)
                 metrics |= progress.last_eval
-                if (cfg.logger.video_interval and items and (progress.iteration
-                        // cfg.eval.interval) % cfg.logger.video_interval == 0):
-                    shown = items[:2]
-                    log_executions(logger, net, [it.formula for it in shown],
-                                   [it.map for it in shown], progress.frames, tag="eval/exec")
+                show_executions(cfg, net, items, logger, progress.iteration // cfg.eval.interval,
+                                progress.frames, "eval/exec")
             logger.log_metrics(metrics, step=progress.frames)
             print(_line(progress, metrics), flush=True)
 
