@@ -128,14 +128,6 @@ def render_rgb(state, index: int = 0, cell: int = 32) -> np.ndarray:
     return img
 
 
-def _action_id(action: int | str) -> int:
-    """Index into ``ACTIONS`` of an action given by name or index."""
-    i = ACTIONS.index(action) if isinstance(action, str) and action in ACTIONS else action
-    if isinstance(i, str) or not 0 <= int(i) < len(ACTIONS):
-        raise ValueError(f"unknown action {action!r}: use one of {ACTIONS} or its index")
-    return int(i)
-
-
 def _with_caption(frame: np.ndarray, lines: list[str]) -> np.ndarray:
     """``frame`` under a white band holding ``lines`` of text."""
     from PIL import Image, ImageDraw
@@ -159,7 +151,7 @@ def render_execution(map_: Map, actions: Sequence[int | str], cell: int = 24,
     """
     if not isinstance(map_, Map):
         raise TypeError(f"render_execution replays from a Map, got {type(map_).__name__}")
-    ids = [_action_id(a) for a in actions]
+    ids = W.action_ids(actions)
     world, _ = W.start(*maps_to_layout([map_]))
     frames = [render_rgb(world, cell=cell)]
     for a in ids:

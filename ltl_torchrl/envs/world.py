@@ -256,6 +256,34 @@ def _observe(world: World, cells: Tensor, here: Tensor, positions: Tensor) -> Ob
     )
 
 
+def action_ids(actions) -> list[int]:
+    """Indices into ``ACTIONS`` of a sequence of actions given by name or index (a tensor too).
+
+    Raises:
+        ValueError: an unknown name or an index out of range (the message names it).
+    """
+    if isinstance(actions, Tensor):
+        actions = actions.tolist()
+    out = []
+    for a in actions:
+        i = ACTIONS.index(a) if isinstance(a, str) and a in ACTIONS else a
+        if isinstance(i, str) or not 0 <= int(i) < len(ACTIONS):
+            raise ValueError(f"unknown action {a!r}: use one of {ACTIONS} or its index")
+        out.append(int(i))
+    return out
+
+
+def pad_actions(sequences, length: int | None = None, device=None) -> Tensor:
+    """``int64 [N, length]`` action indices of ``N`` sequences (names or indices), zero-padded
+    (``length`` defaults to the longest sequence)."""
+    ids = [action_ids(seq) for seq in sequences]
+    out = torch.zeros(len(ids), max(map(len, ids), default=0) if length is None else length,
+                      dtype=torch.int64)
+    for i, seq in enumerate(ids):
+        out[i, : len(seq)] = torch.tensor(seq, dtype=torch.int64)
+    return out.to(device)
+
+
 def start(
     grid: Tensor, agent: Tensor, facing: Tensor, inventory: Tensor | None = None
 ) -> tuple[World, Observation]:

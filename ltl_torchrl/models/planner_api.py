@@ -31,7 +31,7 @@ from ltl_torchrl.envs.formula_tensors import FORMULA_KEY, tree_tensors
 from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.envs.task import CraftTaskEnv
 from ltl_torchrl.ltl import DFA, Formula, ground, parse
-from ltl_torchrl.ltl.symbols import ACTIONS, CLOSER, PROPOSITIONS
+from ltl_torchrl.ltl.symbols import CLOSER, PROPOSITIONS
 from ltl_torchrl.models.planner import (
     _TREE_FIELDS,
     CompositionalPlanner,
@@ -70,15 +70,6 @@ def planner_formulas(formulas: Sequence[Formula | str], grounded: bool | None = 
 def _layout(maps: Sequence[Map | Mapping | str], device) -> tuple[Tensor, Tensor, Tensor]:
     maps = [m if isinstance(m, Map) else Map.from_json(m) for m in maps]
     return maps_to_layout(maps, device)
-
-
-def _action_ids(actions: Sequence[Sequence[int | str]] | Sequence[Tensor]) -> list[list[int]]:
-    out = []
-    for seq in actions:
-        if isinstance(seq, Tensor):
-            seq = seq.tolist()
-        out.append([ACTIONS.index(a) if isinstance(a, str) else int(a) for a in seq])
-    return out
 
 
 def _trees(net: CompositionalPlanner, formulas: list[Formula], max_nodes: int | None):
@@ -132,16 +123,12 @@ def score(planner: nn.Module, formulas: Sequence[Formula | str],
     if not (len(formulas) == len(maps) == len(actions)):
         raise ValueError(f"got {len(formulas)} formulas, {len(maps)} maps, {len(actions)} "
                          "action sequences; need one of each per row")
-    acts = _action_ids(actions)
-    n, lengths = len(acts), [len(a) for a in acts]
-    t_len = max(lengths, default=0)
+    lengths = [len(a) for a in actions]
+    n, t_len = len(actions), max(lengths, default=0)
     if n == 0 or t_len == 0:
         return [torch.zeros(k, device=net.device) for k in lengths]
     dev = net.device
-    padded = torch.zeros(n, t_len, dtype=torch.int64)
-    for i, a in enumerate(acts):
-        padded[i, : len(a)] = torch.tensor(a, dtype=torch.int64)
-    padded = padded.to(dev)  # steps past a demonstration's end take action 0; ignored
+    padded = W.pad_actions(actions, device=dev)  # steps past a demo's end take action 0; ignored
     obs = replay_observations(*_layout(maps, dev), padded)
     tree = _trees(net, planner_formulas(formulas, grounded), max_nodes)
     with torch.set_grad_enabled(grad):

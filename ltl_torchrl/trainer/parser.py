@@ -37,7 +37,6 @@ from ltl_torchrl.envs.maps import maps_to_layout
 from ltl_torchrl.envs.parse_env import accepts_all
 from ltl_torchrl.losses import SupervisedLoss
 from ltl_torchrl.ltl import accepts, equivalent, ground
-from ltl_torchrl.ltl.symbols import ACTIONS
 from ltl_torchrl.models import Parser, ParserConfig, WordVocab
 from ltl_torchrl.models.seq2seq import Seq2SeqAgent, Seq2SeqConfig
 from ltl_torchrl.trainer.checkpoint import load_checkpoint, save_checkpoint
@@ -325,9 +324,7 @@ def demo_dataset(agent: Seq2SeqAgent, commands: Sequence[Command]) -> TensorDict
     tokens, length = agent.words.encode_batch([c.sentence for c, _ in rows],
                                               agent.config.max_words)
     grid, agent_pos, facing = maps_to_layout([d.map for _, d in rows])
-    actions = torch.zeros(len(rows), W.HORIZON, dtype=torch.int64)
-    for i, (_, d) in enumerate(rows):
-        actions[i, : len(d.actions)] = torch.tensor([ACTIONS.index(a) for a in d.actions])
+    actions = W.pad_actions([d.actions for _, d in rows], W.HORIZON)
     n_actions = torch.tensor([len(d.actions) for _, d in rows])
     return TensorDict(tokens=tokens, length=length, grid=grid, agent=agent_pos, facing=facing,
                       actions=actions, n_actions=n_actions, batch_size=[len(rows)])

@@ -416,7 +416,7 @@ def run(cfg: Config) -> dict[str, Any]:
         a2c.loss_module.entropy_coeff.fill_(coeff)
         return {"train/lr": lr, "train/entropy_coeff": coeff}
 
-    def update(losses: TensorDict, keys=LOSS_KEYS, *extra: str,
+    def update(losses: TensorDict, keys: tuple[str, ...], *extra: str,
                max_grad_norm: float = cfg.optim.max_grad_norm) -> TensorDict:
         """One gradient step on the sum of ``losses[keys]``; the detached losses."""
         total = sum(losses[k] for k in keys)

@@ -42,7 +42,7 @@ from ltl_torchrl.envs.formula_tensors import FORMULA_KEY, FormulaTrees, tree_ten
 from ltl_torchrl.envs.maps import Map, layout_to_maps, maps_to_layout
 from ltl_torchrl.envs.task import CraftTaskEnv
 from ltl_torchrl.ltl import CLASSES, Formula, ground, parse, sample_formula, sample_general
-from ltl_torchrl.ltl.symbols import ACTIONS, BASE_ATOMS
+from ltl_torchrl.ltl.symbols import BASE_ATOMS
 from ltl_torchrl.models.planner import (
     CompositionalPlanner,
     PlannerActorCritic,
@@ -258,7 +258,7 @@ def make_demos(cfg: EnvConfig, n: int, seed: int, candidates: int = 2,
         sampler = TrainingFormulas(dataclasses.replace(cfg, feasible_only=False))
     formulas: list[Formula] = []
     maps: list[Map] = []
-    actions: list[list[int]] = []
+    actions: list[tuple[str, ...]] = []
     with tqdm(total=n, desc="oracle demos", unit="demo", disable=None if progress else True) as bar:
         while len(formulas) < n:
             batch = [sampler(rng) for _ in range(min(1000, 2 * (n - len(formulas)) + 8))]
@@ -267,14 +267,12 @@ def make_demos(cfg: EnvConfig, n: int, seed: int, candidates: int = 2,
                 if hit is not None and len(formulas) < n:
                     formulas.append(ground(f))
                     maps.append(hit[0])
-                    actions.append([ACTIONS.index(a) for a in hit[1]])
+                    actions.append(hit[1])
                     bar.update()
     grid, agent, facing = maps_to_layout(maps)
-    padded = torch.zeros(n, cfg.horizon, dtype=torch.int64)
-    for i, a in enumerate(actions):
-        padded[i, : len(a)] = torch.tensor(a, dtype=torch.int64)
     return TensorDict({
-        "grid": grid, "agent": agent, "facing": facing, "action": padded,
+        "grid": grid, "agent": agent, "facing": facing,
+        "action": W.pad_actions(actions, cfg.horizon),
         "length": torch.tensor([len(a) for a in actions], dtype=torch.int64),
         FORMULA_KEY: tree_tensors(formulas, cfg.max_nodes)[FORMULA_KEY],
     }, [n])

@@ -285,3 +285,12 @@ def test_lockstep_with_reference_world_functions():
 
 def test_lockstep_with_reference_through_the_env():
     _check_lockstep(n=1500, steps=20, place_prob=W.PLACE_PROB, seed=1, through_env=True)
+
+
+def test_pad_actions_takes_names_or_indices_and_refuses_unknown_ones():
+    padded = W.pad_actions([["up", "use"], [4], torch.tensor([0, 1, 2])], length=4)
+    assert padded.tolist() == [[1, 4, 0, 0], [4, 0, 0, 0], [0, 1, 2, 0]]
+    assert W.pad_actions([["left"], []]).shape == (2, 1)
+    for bad in (["jump"], [5], [-1]):
+        with pytest.raises(ValueError, match="unknown action"):
+            W.action_ids(bad)
