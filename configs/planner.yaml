@@ -60,6 +60,13 @@ imitation:  # behaviour cloning of oracle demonstrations before A2C/PPO (docs/pl
   max_grad_norm: 5.0
   critic_coeff: 0.5
 
+dagger:  # after behaviour cloning: the planner executes, the oracle labels its states
+  rounds: 0  # 0: behaviour cloning only
+  episodes: 20000  # executions per round
+  epochs: 1  # imitation epochs over demos + all labelled executions, per round
+  greedy: false  # sample the executions from the planner
+  lr: 3.0e-4  # learning rate of the DAgger epochs
+
 optim:
   name: adam  # released: rmsprop
   lr: 1.0e-3

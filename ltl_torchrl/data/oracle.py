@@ -324,19 +324,14 @@ def solve_batch(
     initial = product.initial(parsed)
     misses = product.misses
     counters = {"expanded": 0, "states": 0, "dfa_misses": 0}
+    world, obs = W.start(grid, agent, facing)
+    code0 = letter_codes(obs.propositions)
+    g0 = product.step(initial, code0)
     out: list[Solution | None] = []
     for lo in range(0, n, max_problems):
-        hi = min(n, lo + max_problems)
-        out += _search(
-            product,
-            initial[lo:hi],
-            grid[lo:hi],
-            agent[lo:hi],
-            facing[lo:hi],
-            generator,
-            horizon,
-            counters,
-        )
+        rows = torch.arange(lo, min(n, lo + max_problems))
+        out += _search(product, _take(world, rows), code0[rows], g0[rows], generator, horizon,
+                       counters)[0]
     counters["dfa_misses"] = product.misses - misses
     if stats is not None:
         for k, v in counters.items():
@@ -354,13 +349,74 @@ def solve(
     return solve_batch([formula], [layout], generator, horizon)[0]
 
 
-def _search(product, initial, grid, agent, facing, generator, horizon, counters):
-    """BFS for one batch of problems (see the module docstring)."""
-    n = len(initial)
+def optimal_actions(
+    formulas: Sequence[Formula | str],
+    layouts: Sequence[Map] | tuple[Tensor, Tensor, Tensor],
+    actions: Tensor,
+    lengths: Tensor,
+    horizon: int = W.HORIZON,
+    max_problems: int = 512,
+    cache: TransitionCache | None = None,
+) -> tuple[Tensor, Tensor]:
+    """The oracle's advice along given executions (the labels of DAgger).
+
+    Row ``i`` replays ``actions[i, :lengths[i]]`` from ``layouts[i]``; at each step
+    ``t < lengths[i]`` the state reached (world and automaton state) is searched, within the
+    ``horizon - t`` steps left, for the shortest continuations that satisfy ``formulas[i]``.
+
+    Returns:
+        ``optimal`` bool ``[N, T, 5]``: the actions that begin one of those shortest
+        continuations (every tie, not one), and ``distance`` int64 ``[N, T]``: their length;
+        both empty / 0 where no continuation exists (or the formula already holds), and at
+        ``t >= lengths[i]``. ``T = actions.shape[1]``.
+    """
+    parsed = [parse(f) if isinstance(f, str) else f for f in formulas]
+    grid, agent, facing = layouts if isinstance(layouts, tuple) else maps_to_layout(list(layouts))
+    n, t_len = actions.shape
+    if not grid.shape[0] == n == len(parsed) == len(lengths):
+        raise ValueError(f"{len(parsed)} formulas, {grid.shape[0]} layouts, {n} action rows "
+                         f"and {len(lengths)} lengths: need one of each per row")
+    product = TransitionCache() if cache is None else cache
     world, obs = W.start(grid, agent, facing)
-    code0 = letter_codes(obs.propositions)
-    g0 = product.step(initial, code0)
+    code = letter_codes(obs.propositions)
+    g = product.step(product.initial(parsed), code)
+    optimal = torch.zeros(n, t_len, N_ACTIONS, dtype=torch.bool)
+    distance = torch.zeros(n, t_len, dtype=torch.int64)
+    counters = {"expanded": 0, "states": 0, "dfa_misses": 0}
+    gen = torch.Generator().manual_seed(0)  # ties are pooled, so the result does not depend on it
+    for t in range(t_len):
+        here = (lengths > t).nonzero()[:, 0]
+        for chunk in here.split(max_problems):
+            _, first, depth = _search(product, _take(world, chunk), code[chunk], g[chunk], gen,
+                                      horizon - t, counters)
+            optimal[chunk, t] = first
+            distance[chunk, t] = depth
+        if t + 1 < t_len:
+            world, code = _step(world, actions[:, t])
+            g = product.step(g, code)
+    return optimal, distance
+
+
+def _group_or(group: Tensor, bits: Tensor) -> Tensor:
+    """Per distinct value of ``group [n]`` (ordered by value), the OR of its rows of
+    ``bits [n, k]`` (bool)."""
+    _, inverse = torch.unique(group, return_inverse=True)
+    out = torch.zeros(int(inverse.max()) + 1 if len(group) else 0, bits.shape[1],
+                      dtype=torch.int64)
+    return out.index_add_(0, inverse, bits.long()) > 0
+
+
+def _search(product, world, code0, g0, generator, horizon, counters):
+    """BFS for one batch of problems from ``world`` (letters ``code0`` just observed, automaton
+    states ``g0`` after them; see the module docstring).
+
+    Returns the :class:`Solution` per problem, the first actions of every shortest
+    solution ``[n, 5]`` bool and the solutions' length ``[n]`` (0: none, or solved at the start).
+    """
+    n = len(g0)
     results: list[Solution | None] = [None] * n
+    first_actions = torch.zeros(n, N_ACTIONS, dtype=torch.bool)
+    distance = torch.zeros(n, dtype=torch.int64)
     at_start = product.accepting[g0]
     for p in at_start.nonzero()[:, 0].tolist():
         results[p] = Solution([], [code_to_props(int(code0[p]))], at_start=True)
@@ -374,6 +430,7 @@ def _search(product, initial, grid, agent, facing, generator, horizon, counters)
     visited[0], order = visited[0].sort()
     prob, g, world = prob[order], g[order], _take(world, order)
     levels[0] = tuple(t[order] for t in levels[0])
+    first = torch.zeros(len(prob), N_ACTIONS, dtype=torch.bool)  # first actions reaching a row
     counters["states"] += len(prob)
     solved: list[tuple[int, int, Tensor, Tensor, Tensor]] = []  # (depth, problems, row, act, code)
     for depth in range(1, horizon + 1):
@@ -393,17 +450,22 @@ def _search(product, initial, grid, agent, facing, generator, horizon, counters)
             counters["expanded"] += len(parent)
         parent, action, code, g_next, key = (torch.cat(ts) for ts in zip(*parts, strict=True))
         cand_prob = prob[parent]
+        cand_first = (torch.nn.functional.one_hot(action, N_ACTIONS).bool() if depth == 1
+                      else first[parent])
         cand = torch.arange(len(parent))  # position among the live candidates of this depth
         # problems with an accepting row at this depth are solved, at a random accepting row
         acc = product.accepting[g_next].nonzero()[:, 0]
         if len(acc):
             pick = acc[_one_per_group(cand_prob[acc], generator)]
             solved.append((depth, cand_prob[pick], parent[pick], action[pick], code[pick]))
+            first_actions[cand_prob[pick]] = _group_or(cand_prob[acc], cand_first[acc])
+            distance[cand_prob[pick]] = depth
             done = torch.zeros(n, dtype=torch.bool)
             done[cand_prob[pick]] = True
             cand = (~done[cand_prob]).nonzero()[:, 0]
         new = cand[~_isin_sorted(key[cand], visited)]
         keep = new[_one_per_group(key[new], generator)]  # ordered by key
+        first = _group_or(key[new], cand_first[new])  # duplicates pool their first actions
         prob, g = cand_prob[keep], g_next[keep]
         world = _gather_chunks(chunks, keep)
         levels.append((parent[keep], action[keep], code[keep]))
@@ -422,7 +484,7 @@ def _search(product, initial, grid, agent, facing, generator, horizon, counters)
         codes_t = torch.stack(codes[::-1], 1).tolist()  # [k, depth + 1]
         for p, a, c in zip(problems.tolist(), actions_t, codes_t, strict=True):
             results[p] = Solution([ACTIONS[i] for i in a], [code_to_props(x) for x in c])
-    return results
+    return results, first_actions, distance
 
 
 def _take_key_fields(world: W.World, index: Tensor) -> W.World:

@@ -1,21 +1,26 @@
-"""Behaviour cloning of the oracle: the planner's warm start before A2C/PPO (beyond the paper).
+"""Imitation of the oracle: the planner's warm start before A2C/PPO (beyond the paper).
 
-The oracle (:mod:`ltl_torchrl.data.oracle`) gives shortest demonstrations of training formulas
-on training maps. One imitation step replays a batch of them in the world and fits the planner,
+The oracle (:mod:`ltl_torchrl.data.oracle`) labels states of the world with the actions that
+begin a shortest satisfying continuation (``optimal``) and its length (``distance``): the
+states of its own demonstrations (behaviour cloning; one label per state, the action it took)
+and the states the planner itself visits (DAgger; every tied action). One imitation step
+replays a batch of executions in the world and fits the planner to those labels,
 teacher-forced and unrolled through time from a zero state (so its memory is trained, which
 truncated A2C gradients do not do)::
 
-    L = - mean_t log π_θ(a*_t | formula, o_≤t)                      # loss_imitation
-        + c_v mean_t (V_θ(o_≤t) - γ^(L - 1 - t))^2                  # loss_critic
+    L = - mean_t log Σ_{a ∈ optimal_t} π_θ(a | formula, o_≤t)          # loss_imitation
+        + c_v mean_t (V_θ(o_≤t) - γ^(distance_t - 1))^2              # loss_critic
 
-The value target is the discounted return of the demonstration itself (its one +1 reward comes
-at its last step ``L - 1``), which gives the critic a start for the reinforcement learning that
-follows; it trains the critic head only (the trunk's embedding is detached for it), since a
-shared-trunk critic term slowed the imitation measurably.
+The value target is the discounted return of the oracle from that state (its one +1 reward
+comes ``distance_t`` steps later), which gives the critic a start for the reinforcement learning
+that follows; it trains the critic head only (the trunk's embedding is detached for it), since
+a shared-trunk critic term slowed the imitation measurably. States without a label (past an
+execution's end, or from which the formula cannot be satisfied any more) are left out.
 
-Rows are a TensorDict made by :func:`ltl_torchrl.trainer.planner_utils.make_demos`: ``grid``,
-``agent``, ``facing`` (the start layout), ``action [N, T]`` (padded), ``length [N]`` and the
-formula's ``"formula"`` tree fields.
+Rows are a TensorDict made by :func:`ltl_torchrl.trainer.planner_utils.make_demos` or
+:func:`~ltl_torchrl.trainer.planner_utils.dagger_rows`: ``grid``, ``agent``, ``facing`` (the
+start layout), ``action [N, T]`` (the actions replayed, padded), ``length [N]``,
+``optimal [N, T, 5]``, ``distance [N, T]`` and the formula's ``"formula"`` tree fields.
 """
 
 from __future__ import annotations
@@ -42,19 +47,18 @@ class PlannerImitation(LossModule):
         self.critic_coeff = critic_coeff
 
     def forward(self, td: TensorDictBase) -> TensorDict:
-        length = td["length"]
-        t_len = int(length.max())
+        t_len = int(td["length"].max())
         actions = td["action"][:, :t_len]
+        optimal, distance = td["optimal"][:, :t_len], td["distance"][:, :t_len]
         obs = replay_observations(td["grid"], td["agent"], td["facing"], actions)
         emb = teacher_forced(self.net, obs, td[FORMULA_KEY])
         logp = torch.log_softmax(self.net.actor(emb), -1)
         value = self.net.critic(emb.detach())  # the critic fits on the policy's features
-        steps = torch.arange(t_len, device=length.device)
-        mask = steps < length.unsqueeze(-1)  # [N, T]
-        nll = -logp.gather(-1, actions.unsqueeze(-1))[..., 0]
-        target = self.gamma ** (length.unsqueeze(-1) - 1 - steps).clamp(min=0).float()
+        mask = distance > 0  # [N, T]
+        nll = -torch.logsumexp(logp.masked_fill(~optimal, -torch.inf), -1).masked_fill(~mask, 0)
+        target = self.gamma ** (distance - 1).clamp(min=0).float()
         critic = (value[..., 0] - target).pow(2)
-        accuracy = (logp.argmax(-1) == actions).float()
+        accuracy = optimal.gather(-1, logp.argmax(-1, keepdim=True))[..., 0].float()
         return TensorDict({
             "loss_imitation": _masked_mean(nll, mask),
             "loss_critic": self.critic_coeff * _masked_mean(critic, mask),

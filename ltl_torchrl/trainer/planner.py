@@ -8,6 +8,9 @@ losses in :mod:`ltl_torchrl.losses.a2c` and :mod:`ltl_torchrl.losses.imitation`)
     for epoch in imitation.epochs:              # behaviour cloning (0 epochs: RL only)
         for batch in length_batches(demos):     # oracle demonstrations, similar lengths
             update(PlannerImitation(batch))     # teacher-forced NLL + critic regression
+    for round in dagger.rounds:                 # DAgger: the planner executes, the oracle
+        data += dagger_rows(net, demos[subset]) #   labels every state it visits, and
+        dagger.epochs x the epoch above on data #   imitation goes on over the aggregate
     for data in collector:                      # [N, T] frames of CraftTaskEnv episodes
         a2c.advantage(data)                     # no grad: values from stored states, GAE
         losses = update(data)                   # A2CLoss / ClipPPOLoss, row minibatches
@@ -17,7 +20,8 @@ losses in :mod:`ltl_torchrl.losses.a2c` and :mod:`ltl_torchrl.losses.imitation`)
 
 Restarting the same command continues from ``runs/<name>/checkpoint.pt`` (model, optimizer,
 imitation epochs, iteration, frames, RNG states, training time; the demonstrations are cached
-in ``runs/<name>/demos.pt``); ``run.resume=false`` starts over. At the end the
+in ``runs/<name>/demos.pt``, the DAgger rows in ``runs/<name>/dagger.pt``); ``run.resume=false``
+starts over. At the end the
 planner is evaluated on the held-out sets (greedy planner, uniform random policy; the oracle
 is 100% by construction) and, with ``run.export=PATH``, written as a ``load_planner`` file with
 a ``.json`` summary beside it.
@@ -50,6 +54,7 @@ from ltl_torchrl.trainer.loggers import LoggerConfig, log_executions, make_logge
 from ltl_torchrl.trainer.planner_utils import (
     EnvConfig,
     EvalItem,
+    dagger_rows,
     env_factory,
     make_actor_critic,
     make_demos,
@@ -61,6 +66,7 @@ from ltl_torchrl.trainer.planner_utils import (
 )
 
 CHECKPOINT_KIND = "planner"
+DEMOS_FORMAT = 2  # demos.pt layout: 2 = with the optimal/distance labels and formula_text
 
 
 # ------------------------------------------------------------------------------ config
@@ -115,6 +121,19 @@ class ImitationConfig:
 
 
 @dataclass
+class DaggerConfig:
+    """The ``dagger`` group: rounds of DAgger after behaviour cloning (the planner executes
+    demonstration tasks, the oracle labels every state it visits, with every tied action, and
+    imitation continues over the demonstrations and all labelled executions so far)."""
+
+    rounds: int = 0  # 0: behaviour cloning only
+    episodes: int = 20000  # executions per round, of tasks drawn from the demonstrations
+    epochs: int = 1  # imitation epochs over the aggregate after each round
+    greedy: bool = False  # execute greedily (else sample from the planner)
+    lr: float = 3.0e-4  # learning rate of these epochs (behaviour cloning: imitation.lr)
+
+
+@dataclass
 class EvalConfig:
     """The ``eval`` group: held-out sets (``planner_utils``) and how often to evaluate."""
 
@@ -146,6 +165,7 @@ class Config:
     collector: CollectorConfig = field(default_factory=CollectorConfig)
     loss: A2CConfig = field(default_factory=A2CConfig)
     imitation: ImitationConfig = field(default_factory=ImitationConfig)
+    dagger: DaggerConfig = field(default_factory=DaggerConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
@@ -179,6 +199,11 @@ def check_config(cfg: Config) -> None:
             cfg.imitation.demos < 1 or cfg.imitation.batch_size < 1):
         raise ConfigError("imitation.epochs must be >= 0, and with epochs > 0 imitation.demos "
                           "and imitation.batch_size must be >= 1")
+    if cfg.dagger.rounds < 0 or cfg.dagger.rounds and (
+            cfg.dagger.episodes < 1 or cfg.dagger.epochs < 1 or cfg.imitation.demos < 1
+            or cfg.imitation.batch_size < 1):
+        raise ConfigError("dagger.rounds must be >= 0, and with rounds > 0 dagger.episodes, "
+                          "dagger.epochs, imitation.demos and imitation.batch_size must be >= 1")
     if cfg.loss.kind not in ("a2c", "ppo"):
         raise ConfigError(f"loss.kind must be 'a2c' or 'ppo', got {cfg.loss.kind!r}")
 
@@ -199,7 +224,7 @@ class Progress:
     iteration: int = 0
     frames: int = 0
     elapsed: float = 0.0  # seconds of training, summed over restarts
-    imitation_epoch: int = 0  # behaviour-cloning epochs done
+    imitation_epoch: int = 0  # imitation epochs done (behaviour cloning, then DAgger)
     imitation_elapsed: float = 0.0  # their seconds, summed over restarts
     last_eval: dict[str, float] = field(default_factory=dict)
 
@@ -326,7 +351,8 @@ def show_executions(cfg: Config, net: CompositionalPlanner, items: list[EvalItem
 def oracle_demos(cfg: Config, directory: Path) -> TensorDict:
     """The ``imitation.demos`` demonstrations, cached in ``directory/demos.pt`` (made again when
     the settings that define them change)."""
-    key = {"demos": cfg.imitation.demos, "seed": cfg.seed, "env": dataclasses.asdict(cfg.env)}
+    key = {"demos": cfg.imitation.demos, "seed": cfg.seed, "env": dataclasses.asdict(cfg.env),
+           "format": DEMOS_FORMAT}
     path = directory / "demos.pt"
     if path.is_file():
         cached = load_checkpoint(path, kind="planner_demos")
@@ -341,19 +367,49 @@ def oracle_demos(cfg: Config, directory: Path) -> TensorDict:
     return demos
 
 
+def dagger_round(cfg: Config, net: CompositionalPlanner, demos: TensorDict,
+                 done: TensorDict | None, round_: int, path: Path) -> TensorDict:
+    """``done`` (the labelled executions of earlier rounds) plus those of round ``round_``,
+    saved to ``path`` (rows of later rounds, left by an interrupted run, are dropped first)."""
+    gen = torch.Generator().manual_seed(cfg.seed + 6007 * (round_ + 1))
+    tasks = demos[torch.randperm(len(demos), generator=gen)[: cfg.dagger.episodes]]
+    t0 = time.perf_counter()
+    rows = dagger_rows(net, tasks, cfg.dagger.greedy, seed=cfg.seed + round_,
+                       horizon=cfg.env.horizon)
+    rows["round"] = torch.full((len(rows),), round_, dtype=torch.int64)
+    labelled = int((rows["distance"] > 0).sum())
+    print(f"[planner] DAgger round {round_ + 1}/{cfg.dagger.rounds}: {len(rows)} executions, "
+          f"{labelled} labelled states in {time.perf_counter() - t0:.0f} s", flush=True)
+    if done is not None:
+        rows = torch.cat([done[done["round"] < round_], rows])
+    save_checkpoint(path, {"kind": "planner_dagger", "rows": rows})
+    return rows
+
+
 def imitate(cfg: Config, net: CompositionalPlanner, optim, update, progress: Progress,
             items: list[EvalItem], directory: Path, logger, checkpoint) -> None:
-    """Behaviour-cloning epochs until ``imitation.epochs`` are done (each logged under
-    ``imitation/``, evaluated on the held-out sets and checkpointed)."""
+    """Imitation epochs until ``imitation.epochs`` of behaviour cloning and ``dagger.rounds`` x
+    ``dagger.epochs`` of DAgger are done (each logged under ``imitation/``, evaluated on the
+    held-out sets and checkpointed)."""
     demos = oracle_demos(cfg, directory)
     loss_fn = PlannerImitation(net, cfg.loss.gamma, cfg.imitation.critic_coeff)
-    for group in optim.param_groups:
-        group["lr"] = cfg.imitation.lr
-    while progress.imitation_epoch < cfg.imitation.epochs:
+    total = cfg.imitation.epochs + cfg.dagger.rounds * cfg.dagger.epochs
+    dagger_path = directory / "dagger.pt"
+    dagger = None  # the labelled executions so far
+    if progress.imitation_epoch > cfg.imitation.epochs and dagger_path.is_file():
+        dagger = load_checkpoint(dagger_path, kind="planner_dagger")["rows"]
+    while progress.imitation_epoch < total:
         t0 = time.perf_counter()
+        after = progress.imitation_epoch - cfg.imitation.epochs  # DAgger epochs done
+        for group in optim.param_groups:
+            group["lr"] = cfg.imitation.lr if after < 0 else cfg.dagger.lr
+        if after >= 0 and after % cfg.dagger.epochs == 0:
+            dagger = dagger_round(cfg, net, demos, dagger, after // cfg.dagger.epochs,
+                                  dagger_path)
+        data = demos if dagger is None else torch.cat([demos, dagger.exclude("round")])
         gen = torch.Generator().manual_seed(cfg.seed + 31 * progress.imitation_epoch)
-        batches = length_batches(demos["length"], cfg.imitation.batch_size, gen)
-        losses = torch.stack([update(loss_fn(demos[rows]), IMITATION_KEYS, "accuracy",
+        batches = length_batches(data["length"], cfg.imitation.batch_size, gen)
+        losses = torch.stack([update(loss_fn(data[rows]), IMITATION_KEYS, "accuracy",
                                      max_grad_norm=cfg.imitation.max_grad_norm)
                               for rows in batches]).mean()
         progress.imitation_epoch += 1
@@ -362,10 +418,11 @@ def imitate(cfg: Config, net: CompositionalPlanner, optim, update, progress: Pro
         metrics |= {k.replace("eval/", "imitation/eval_"): v
                     for k, v in evaluate(net, items, cfg.eval.seed).items()}
         metrics["imitation/elapsed_min"] = progress.imitation_elapsed / 60
+        metrics["imitation/dagger_rows"] = float(0 if dagger is None else len(dagger))
         logger.log_metrics(metrics, step=progress.imitation_epoch)
         show_executions(cfg, net, items, logger, progress.imitation_epoch,
                         progress.imitation_epoch, "imitation/exec")
-        print(f"[planner] imitation epoch {progress.imitation_epoch}/{cfg.imitation.epochs} "
+        print(f"[planner] imitation epoch {progress.imitation_epoch}/{total} "
               f"nll {metrics['imitation/loss_imitation']:.3f} "
               f"accuracy {metrics['imitation/accuracy']:.3f} | eval classes "
               f"{metrics.get('imitation/eval_classes', math.nan):.3f} general "
@@ -434,7 +491,7 @@ def run(cfg: Config) -> dict[str, Any]:
         return (progress.frames >= cfg.train.total_frames
                 or (minutes is not None and progress.elapsed >= 60 * minutes))
 
-    if progress.imitation_epoch < cfg.imitation.epochs:
+    if progress.imitation_epoch < cfg.imitation.epochs + cfg.dagger.rounds * cfg.dagger.epochs:
         imitate(cfg, net, optim, update, progress, items, directory, logger, checkpoint)
     collector = None
     if not out_of_budget():

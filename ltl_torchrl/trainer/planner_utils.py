@@ -31,11 +31,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch
-from tensordict import TensorDict
+from tensordict import NonTensorStack, TensorDict
 from torchrl.envs import Compose, InitTracker, TransformedEnv
 from tqdm import tqdm
 
-from ltl_torchrl.data.oracle import solve_batch
+from ltl_torchrl.data.oracle import TransitionCache, optimal_actions, solve_batch
 from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.craft import CraftEnv
 from ltl_torchrl.envs.formula_tensors import FORMULA_KEY, FormulaTrees, tree_tensors
@@ -248,7 +248,9 @@ def make_demos(cfg: EnvConfig, n: int, seed: int, candidates: int = 2,
     formulas of the training sampler (never held-out ones), each on a fresh map on which the
     oracle satisfies it (one of ``candidates`` tried; formulas none of them makes feasible are
     skipped), deterministic given ``seed``. A TensorDict ``[n]``: ``grid``, ``agent``,
-    ``facing``, ``action [n, horizon]`` (zero-padded), ``length`` and the ``"formula"`` trees.
+    ``facing``, ``action [n, horizon]`` (zero-padded), ``length``, the labels of
+    :class:`~ltl_torchrl.losses.imitation.PlannerImitation` (``optimal``: the action taken,
+    ``distance``: the steps left), the ``"formula"`` trees and ``formula_text`` (grounded).
     With ``cfg.formulas`` set, the formulas are drawn from those, as the env does."""
     rng, gen = random.Random(seed), torch.Generator().manual_seed(seed)
     if cfg.formulas:  # the env's fixed formulas, as make_env
@@ -270,12 +272,42 @@ def make_demos(cfg: EnvConfig, n: int, seed: int, candidates: int = 2,
                     actions.append(hit[1])
                     bar.update()
     grid, agent, facing = maps_to_layout(maps)
+    padded = W.pad_actions(actions, cfg.horizon)
+    length = torch.tensor([len(a) for a in actions], dtype=torch.int64)
+    distance = (length.unsqueeze(-1) - torch.arange(cfg.horizon)).clamp(min=0)
     return TensorDict({
-        "grid": grid, "agent": agent, "facing": facing,
-        "action": W.pad_actions(actions, cfg.horizon),
-        "length": torch.tensor([len(a) for a in actions], dtype=torch.int64),
+        "grid": grid, "agent": agent, "facing": facing, "action": padded, "length": length,
+        "optimal": torch.nn.functional.one_hot(padded, len(W.ACTIONS)).bool()
+                   & (distance > 0).unsqueeze(-1),
+        "distance": distance,
         FORMULA_KEY: tree_tensors(formulas, cfg.max_nodes)[FORMULA_KEY],
+        "formula_text": NonTensorStack(*map(str, formulas)),
     }, [n])
+
+
+def dagger_rows(net: CompositionalPlanner, demos: TensorDict, greedy: bool = False,
+                seed: int = 0, horizon: int = W.HORIZON, chunk: int = 2048) -> TensorDict:
+    """The planner's own executions of the (formula, map) pairs of ``demos`` rows, labelled by
+    the oracle at every state they visit (:func:`ltl_torchrl.data.oracle.optimal_actions`):
+    rows in the format of :func:`make_demos`, for DAgger (Ross et al., 2011)."""
+    gen = torch.Generator(device=net.device).manual_seed(seed)
+    cache = TransitionCache()
+    parts = []
+    was_training = net.training
+    net.eval()
+    for lo in range(0, len(demos), chunk):
+        part = demos[lo: lo + chunk].clone()
+        formulas = [parse(f) for f in part["formula_text"]]
+        layout = tuple(part[k] for k in ("grid", "agent", "facing"))
+        out = rollout(net, formulas, layout_to_maps(*layout), greedy=greedy, horizon=horizon,
+                      grounded=True, generator=gen)
+        part["action"] = W.pad_actions(out["actions"], horizon)
+        part["length"] = torch.tensor([len(a) for a in out["actions"]], dtype=torch.int64)
+        part["optimal"], part["distance"] = optimal_actions(
+            formulas, layout, part["action"], part["length"], horizon, cache=cache)
+        parts.append(part)
+    net.train(was_training)
+    return torch.cat(parts)
 
 
 def make_heldout_sets(

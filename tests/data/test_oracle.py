@@ -8,24 +8,31 @@ import pytest
 import torch
 
 from ltl_torchrl.data.grammar import MACHINE_GRAMMAR
-from ltl_torchrl.data.oracle import Solution, TransitionCache, solve, solve_batch
+from ltl_torchrl.data.oracle import (
+    Solution,
+    TransitionCache,
+    optimal_actions,
+    solve,
+    solve_batch,
+)
 from ltl_torchrl.data.replay import replay_actions
 from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.maps import Map, layout_to_maps, maps_to_layout
 from ltl_torchrl.ltl import ACTIONS, BASE_ATOMS, PROPOSITIONS, accepts, ground, parse
 
 
-def exhaustive_min_length(formula, m, max_depth):
-    """Smallest d <= max_depth such that some sequence of d actions from map ``m`` gives a
-    trace (steps 0..d) satisfying ``formula``; None if there is none. Plain enumeration of all
-    5**d sequences, stepped with the world functions, judged by ``ltl.accepts``."""
+def exhaustive_min_length(formula, m, max_depth, prefix=()):
+    """Smallest d <= max_depth such that some sequence of d actions from map ``m`` (after the
+    actions ``prefix``) gives a trace (steps 0..len(prefix) + d) satisfying ``formula``; None if
+    there is none. Plain enumeration of all 5**d sequences, stepped with the world functions,
+    judged by ``ltl.accepts``."""
     grid, agent, facing = maps_to_layout([m])
     for d in range(max_depth + 1):
-        seqs = list(itertools.product(range(len(ACTIONS)), repeat=d))
+        seqs = [tuple(prefix) + s for s in itertools.product(range(len(ACTIONS)), repeat=d)]
         n = len(seqs)
         world, obs = W.start(grid.expand(n, -1, -1), agent.expand(n, -1), facing.expand(n))
         steps = [obs.propositions]
-        for t in range(d):
+        for t in range(len(prefix) + d):
             world, obs = W.step(world, torch.tensor([s[t] for s in seqs], dtype=torch.int64))
             steps.append(obs.propositions)
         props = torch.stack(steps, 1).tolist()  # [n, d + 1, 12]
@@ -115,6 +122,47 @@ def test_oracle_matches_exhaustive_search_on_random_problems():
             found += want > 0
             check_solution(f, m, sol)
     assert found >= 8  # the sample exercises real searches, not only step-0 answers
+
+
+def test_optimal_actions_match_exhaustive_search_after_a_prefix():
+    """The DAgger labels: after 0-2 random actions, the oracle's set of optimal next actions and
+    its distance agree with exhaustive search over the 4 steps left, for every problem."""
+    rng = random.Random(5)
+    formulas = [ground(parse(MACHINE_GRAMMAR.sample(rng).formula)) for _ in range(32)]
+    required = torch.tensor([[a in f.atoms() for a in BASE_ATOMS] for f in formulas])
+    layout = W.sample_layout(len(formulas), torch.Generator().manual_seed(4), required=required)
+    maps = layout_to_maps(*layout)
+    prefixes = [[rng.randrange(len(ACTIONS)) for _ in range(rng.randrange(3))] for _ in formulas]
+    lengths = torch.tensor([len(p) + 1 for p in prefixes])
+    actions = W.pad_actions([p + [0] for p in prefixes])
+    optimal, distance = optimal_actions(formulas, layout, actions, lengths, horizon=6)
+    searched = 0
+    for i, (f, m, pre) in enumerate(zip(formulas, maps, prefixes, strict=True)):
+        t, left = len(pre), 6 - len(pre)
+        d = exhaustive_min_length(f, m, left, pre)
+        assert int(distance[i, t]) == (d or 0), (str(f), m, pre)
+        want = set()
+        if d:
+            want = {a for a in range(len(ACTIONS))
+                    if exhaustive_min_length(f, m, d - 1, pre + [a]) == d - 1}
+            searched += 1
+        assert set(optimal[i, t].nonzero()[:, 0].tolist()) == want, (str(f), m, pre)
+        assert not optimal[i, t + 1:].any() and not distance[i, t + 1:].any()
+    assert searched >= 8
+
+
+def test_optimal_actions_hold_the_oracles_own_first_action():
+    """Along an oracle demonstration every action taken is optimal and the distance counts
+    down to the end."""
+    m = Map(agent=(3, 3), facing="down", objects={"apple": (1, 1), "tree": (5, 5)})
+    f = ground(parse("F apple & F tree"))
+    sol = solve(f, m, torch.Generator().manual_seed(0))
+    k = len(sol.actions)
+    optimal, distance = optimal_actions([f], [m], W.pad_actions([sol.actions]), torch.tensor([k]))
+    taken = torch.tensor(W.action_ids(sol.actions))
+    assert optimal[0, torch.arange(k), taken].all()
+    assert distance[0].tolist() == list(range(k, 0, -1))
+    assert optimal[0, 0].sum() > 1  # a tie between first moves is pooled, not broken
 
 
 def test_negation_and_next_formulas_match_exhaustive_search():

@@ -3,12 +3,11 @@ computes, its critic target is the demonstration's return, batches group similar
 few steps of it teach a planner a task."""
 
 import torch
-from tensordict import TensorDict
 
-from ltl_torchrl.envs.formula_tensors import FORMULA_KEY, tree_tensors
-from ltl_torchrl.envs.maps import maps_to_layout
+from ltl_torchrl.envs.formula_tensors import FORMULA_KEY
+from ltl_torchrl.envs.maps import layout_to_maps
 from ltl_torchrl.losses.imitation import IMITATION_KEYS, PlannerImitation, length_batches
-from ltl_torchrl.ltl import ACTIONS, ground, parse
+from ltl_torchrl.ltl import ACTIONS, parse
 from ltl_torchrl.models import CompositionalPlanner, score
 from ltl_torchrl.models.planner_api import replay_observations, teacher_forced
 from ltl_torchrl.trainer.planner_utils import (
@@ -37,25 +36,40 @@ def test_demos_are_deterministic_oracle_solutions_of_training_formulas():
 def test_loss_is_the_mean_negative_score_of_the_demonstrations():
     torch.manual_seed(0)
     net = CompositionalPlanner()
-    forms = [parse(f) for f in ("F apple", "G (tree | ! flag)", "F (pear & F orange)", "F G house")]
-    found = draw_feasible_maps(forms, torch.Generator().manual_seed(2))
-    rows = [(f, *hit) for f, hit in zip(forms, found, strict=True) if hit is not None]
-    assert len(rows) >= 3
-    grounded = [ground(f) for f, _, _ in rows]
-    maps = [m for _, m, _ in rows]
-    actions = [[ACTIONS.index(a) for a in acts] for _, _, acts in rows]
-    padded = torch.zeros(len(rows), 20, dtype=torch.int64)
-    for i, a in enumerate(actions):
-        padded[i, : len(a)] = torch.tensor(a)
-    td = TensorDict({
-        **dict(zip(("grid", "agent", "facing"), maps_to_layout(maps), strict=True)),
-        "action": padded, "length": torch.tensor([len(a) for a in actions]),
-        FORMULA_KEY: tree_tensors(grounded, 24)[FORMULA_KEY],
-    }, [len(rows)])
+    td = demos(n=6)
     loss = PlannerImitation(net)(td)
     assert set(IMITATION_KEYS) <= set(loss.keys())
-    expected = -torch.cat(score(net, grounded, maps, actions, grounded=True)).mean()
-    torch.testing.assert_close(loss["loss_imitation"], expected, rtol=1e-5, atol=1e-6)
+    maps = layout_to_maps(td["grid"], td["agent"], td["facing"])
+    actions = [td["action"][i, :k].tolist() for i, k in enumerate(td["length"].tolist())]
+    logp = score(net, list(td["formula_text"]), maps, actions, grounded=True)
+    torch.testing.assert_close(loss["loss_imitation"], -torch.cat(logp).mean(), rtol=1e-5,
+                               atol=1e-6)
+
+
+def test_tied_labels_score_the_set_and_unlabelled_states_are_left_out():
+    """DAgger labels: with two optimal actions the loss is -log(p(a) + p(b)), and a state of
+    distance 0 (no continuation) adds nothing."""
+    torch.manual_seed(0)
+    net = CompositionalPlanner()
+    td = demos(n=6)
+    steps = torch.arange(td["action"].shape[1])
+    labelled = steps < td["length"].unsqueeze(-1)
+    other = (td["action"] + 1) % len(ACTIONS)
+    optimal = td["optimal"].clone()
+    optimal[labelled, other[labelled]] = True
+    distance = td["distance"].clone()
+    distance[:, 1] = 0  # the second state of every row: unlabelled
+    td = td.set("optimal", optimal & (distance > 0).unsqueeze(-1)).set("distance", distance)
+    loss = PlannerImitation(net)(td)
+    t_len = int(td["length"].max())
+    obs = replay_observations(td["grid"], td["agent"], td["facing"], td["action"][:, :t_len])
+    p = torch.softmax(net.actor(teacher_forced(net, obs, td[FORMULA_KEY])), -1)
+    a, b = td["action"][:, :t_len], other[:, :t_len]
+    both = p.gather(-1, a.unsqueeze(-1))[..., 0] + p.gather(-1, b.unsqueeze(-1))[..., 0]
+    keep = (distance > 0)[:, :t_len]
+    torch.testing.assert_close(loss["loss_imitation"], -both.log()[keep].mean())
+    hit = optimal[:, :t_len].gather(-1, p.argmax(-1, keepdim=True))[..., 0]
+    torch.testing.assert_close(loss["accuracy"], hit[keep].float().mean())
 
 
 def test_critic_target_is_the_discounted_return_of_the_demonstration():

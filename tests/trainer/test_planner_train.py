@@ -127,9 +127,33 @@ def test_imitation_epochs_run_first_resume_and_reuse_the_cached_demos(tmp_path):
     assert nll[-1] < nll[0]  # three epochs on 24 demonstrations fit them better
 
 
+def test_dagger_rounds_label_the_planners_executions_and_resume(tmp_path):
+    """After one behaviour-cloning epoch, each DAgger round executes the planner on demo tasks,
+    stores the oracle-labelled executions in ``dagger.pt`` and trains on demos + all rounds; a
+    restart with more rounds keeps the earlier rounds' rows and adds new ones."""
+    bc = {"imitation.demos": 16, "imitation.batch_size": 8, "imitation.epochs": 1,
+          "dagger.episodes": 12, "train.total_frames": 0}
+    run(tiny(tmp_path, **bc, **{"dagger.rounds": 1}))
+    path = tmp_path / "tiny" / "dagger.pt"
+    rows = load_checkpoint(path, kind="planner_dagger")["rows"]
+    assert rows.shape == (12,) and (rows["round"] == 0).all()
+    assert (rows["distance"] > 0).any() and (rows["length"] >= 1).all()
+    labelled = rows["distance"] > 0
+    assert (rows["optimal"].any(-1) == labelled).all()  # a label wherever a distance is
+    run(tiny(tmp_path, **bc, **{"dagger.rounds": 2, "dagger.greedy": True}))
+    again = load_checkpoint(path, kind="planner_dagger")["rows"]
+    assert again["round"].tolist() == [0] * 12 + [1] * 12
+    assert (again[:12]["action"] == rows["action"]).all()  # round 0 kept as it was
+    ckpt = load_checkpoint(tmp_path / "tiny" / "checkpoint.pt", kind="planner")
+    assert ckpt["progress"]["imitation_epoch"] == 3
+    assert [v for _, v in _scalars(tmp_path, "tiny", "imitation/dagger_rows")] == [0, 12, 24]
+
+
 def test_bad_configs_fail_before_training(tmp_path):
     with pytest.raises(ConfigError, match="imitation.epochs"):
         run(tiny(tmp_path, **{"imitation.epochs": -1}))
+    with pytest.raises(ConfigError, match="dagger.rounds"):
+        run(tiny(tmp_path, **{"dagger.rounds": 1, "dagger.episodes": 0}))
     with pytest.raises(ConfigError, match="multiple of"):
         run(tiny(tmp_path, **{"collector.frames_per_batch": 15}))
     with pytest.raises(ConfigError, match="on-policy"):

@@ -1,0 +1,62 @@
+"""DAgger labelling throughput: the oracle's advice on many visited states at once against one
+execution at a time.
+
+The states are those the released planner visits when it samples executions of training tasks
+(oracle demonstration tasks of ``make_demos``). ``optimal_actions`` searches every state of
+every execution at one step ``t`` as one batched BFS; the reference calls it on each execution
+alone (the same searches, one small batch each). Both share nothing (a fresh automaton cache
+each), the labels are checked equal, one process, one thread. Printed: labelled states per
+second of each and their ratio (the reference is measured in the same run).
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_dagger.py [--episodes 256]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import torch
+
+from ltl_torchrl.data.oracle import optimal_actions
+from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.maps import layout_to_maps
+from ltl_torchrl.eval.planner import load_checkpoint_planner
+from ltl_torchrl.ltl import parse
+from ltl_torchrl.models import rollout
+from ltl_torchrl.trainer.planner_utils import EnvConfig, make_demos
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=256)
+    ap.add_argument("--checkpoint", default="checkpoints/planner.pt")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    tasks = make_demos(EnvConfig(), args.episodes, seed=1)
+    formulas = [parse(f) for f in tasks["formula_text"]]
+    layout = tuple(tasks[k] for k in ("grid", "agent", "facing"))
+    net = load_checkpoint_planner(args.checkpoint)
+    run = rollout(net, formulas, layout_to_maps(*layout), greedy=False, grounded=True,
+                  generator=torch.Generator().manual_seed(0))
+    actions = W.pad_actions(run["actions"], W.HORIZON)
+    lengths = torch.tensor([len(a) for a in run["actions"]])
+    states = int(lengths.sum())
+
+    t0 = time.perf_counter()
+    batched = optimal_actions(formulas, layout, actions, lengths)
+    t_batched = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    alone = [optimal_actions(formulas[i: i + 1], tuple(x[i: i + 1] for x in layout),
+                             actions[i: i + 1], lengths[i: i + 1]) for i in range(len(formulas))]
+    t_alone = time.perf_counter() - t0
+    assert torch.equal(batched[0], torch.cat([a[0] for a in alone]))
+    assert torch.equal(batched[1], torch.cat([a[1] for a in alone]))
+    for name, seconds in (("batched", t_batched), ("one by one", t_alone)):
+        print(f"{name:>10}: {states / seconds:8.0f} labelled states/s ({seconds:.1f} s)")
+    print(f"batched / one by one: {t_alone / t_batched:.1f}x ({args.episodes} executions, "
+          f"{states} states, success {run['success'].float().mean():.2f})")
+
+
+if __name__ == "__main__":
+    main()
