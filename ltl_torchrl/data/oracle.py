@@ -21,6 +21,10 @@ in torch over many problems at once and stepped with the world's own
   seeded ``torch.Generator``, so ties between equally short sequences are broken at random
   but reproducibly.
 - The path is read back through the stored parents.
+- :func:`optimal_actions` runs the same search from every state along given executions (the
+  labels of DAgger). Each row carries the first actions that reach it, pooled over the
+  duplicates merged into it, so a solved problem knows every action that begins a shortest
+  solution, not only the one read back.
 
 A trace is the propositions observed at steps ``0..T`` (step 0 is the start state, SPEC §1).
 Formulas are given *grounded* (``ltl.ground``); the oracle checks exactly what it is given.
