@@ -195,17 +195,22 @@ def check_config(cfg: Config) -> None:
         raise ConfigError(f"train.minibatches must be in [1, {rows}]")
     if cfg.train.epochs < 1:
         raise ConfigError("train.epochs must be >= 1")
-    if cfg.imitation.epochs < 0 or cfg.imitation.epochs and (
+    if cfg.imitation.epochs < 0 or imitation_epochs(cfg) and (
             cfg.imitation.demos < 1 or cfg.imitation.batch_size < 1):
-        raise ConfigError("imitation.epochs must be >= 0, and with epochs > 0 imitation.demos "
-                          "and imitation.batch_size must be >= 1")
+        raise ConfigError("imitation.epochs must be >= 0, and with imitation (epochs or "
+                          "dagger.rounds > 0) imitation.demos and imitation.batch_size must be "
+                          ">= 1")
     if cfg.dagger.rounds < 0 or cfg.dagger.rounds and (
-            cfg.dagger.episodes < 1 or cfg.dagger.epochs < 1 or cfg.imitation.demos < 1
-            or cfg.imitation.batch_size < 1):
-        raise ConfigError("dagger.rounds must be >= 0, and with rounds > 0 dagger.episodes, "
-                          "dagger.epochs, imitation.demos and imitation.batch_size must be >= 1")
+            cfg.dagger.episodes < 1 or cfg.dagger.epochs < 1):
+        raise ConfigError("dagger.rounds must be >= 0, and with rounds > 0 dagger.episodes and "
+                          "dagger.epochs must be >= 1")
     if cfg.loss.kind not in ("a2c", "ppo"):
         raise ConfigError(f"loss.kind must be 'a2c' or 'ppo', got {cfg.loss.kind!r}")
+
+
+def imitation_epochs(cfg: Config) -> int:
+    """Imitation epochs in all: behaviour cloning, then ``dagger.epochs`` per DAgger round."""
+    return cfg.imitation.epochs + cfg.dagger.rounds * cfg.dagger.epochs
 
 
 def make_optimizer(cfg: OptimConfig, params) -> torch.optim.Optimizer:
@@ -393,7 +398,7 @@ def imitate(cfg: Config, net: CompositionalPlanner, optim, update, progress: Pro
     held-out sets and checkpointed)."""
     demos = oracle_demos(cfg, directory)
     loss_fn = PlannerImitation(net, cfg.loss.gamma, cfg.imitation.critic_coeff)
-    total = cfg.imitation.epochs + cfg.dagger.rounds * cfg.dagger.epochs
+    total = imitation_epochs(cfg)
     dagger_path = directory / "dagger.pt"
     dagger = None  # the labelled executions so far
     if progress.imitation_epoch > cfg.imitation.epochs and dagger_path.is_file():
@@ -491,7 +496,7 @@ def run(cfg: Config) -> dict[str, Any]:
         return (progress.frames >= cfg.train.total_frames
                 or (minutes is not None and progress.elapsed >= 60 * minutes))
 
-    if progress.imitation_epoch < cfg.imitation.epochs + cfg.dagger.rounds * cfg.dagger.epochs:
+    if progress.imitation_epoch < imitation_epochs(cfg):
         imitate(cfg, net, optim, update, progress, items, directory, logger, checkpoint)
     collector = None
     if not out_of_budget():
