@@ -39,6 +39,7 @@ seq2seq:                    # method=seq2seq: ltl_torchrl.models.seq2seq.Seq2Seq
 
 optim:
   lr: 1.0e-3
+  lr_decay: 1.0             # epoch e trains at lr * lr_decay ** e
   batch_size: 32
   epochs: 40
   grad_clip: 5.0

@@ -26,6 +26,9 @@ loss:
 weak:                       # ltl_torchrl/trainer/parser.py:WeakConfig
   planner: checkpoints/planner.pt
   reward: planner           # planner: R(z, E) of SPEC §5 | accept: 1 when all demos accepted
+  early_factor: 1.0         # R * this when z accepts a demo before its last step (an
+                            #   episode under z would stop there, SPEC §2); 1: SPEC §5
+  size_decay: 1.0           # R(z, E) * size_decay ** (tokens of z): simplicity prior (1: off)
   samples: 16               # K formulas per command per batch (paper IML: 128)
   commands: 64              # B commands per collector batch
   epsilon: 0.15

@@ -5,8 +5,9 @@ For each held-out episode (``checkpoints/planner_heldout.jsonl``), the planner's
 execution is labelled with the oracle's advice (:func:`ltl_torchrl.data.oracle.optimal_actions`)
 and the script prints, per set:
 
-- ``failed``, ``hidden``: failures, and those whose first non-optimal action was taken while an
-  object the formula names was outside the window;
+- ``failed``, ``hidden``, ``never seen``: failures; those whose first non-optimal action was
+  taken while an object the formula names was outside the window; and those where such an
+  object had not been in the window at any step so far (a memory of seen cells cannot help);
 - success when every named object is in view at step 0 and when one is not;
 - ``lost at step 1``: executions whose first action already leaves no way to succeed, and the
   *first-step bound*: among maps the SPEC §2 sampler could have drawn that show the same step-0
@@ -38,13 +39,17 @@ from ltl_torchrl.ltl.symbols import BASE_ATOMS
 from ltl_torchrl.models import rollout
 
 
-def hidden(grid: torch.Tensor, agent: torch.Tensor, named: torch.Tensor) -> torch.Tensor:
-    """Bool ``[n]``: some kind with ``named [n, 6]`` lies on the grid outside the window."""
+def views(grid: torch.Tensor, agent: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Bool ``[n, 6]`` per kind: on the grid inside the window, and on the grid outside it."""
     cell = torch.arange(W.CELLS)
     far = ((cell // W.SIZE - agent[:, :1]).abs() > 2) | ((cell % W.SIZE - agent[:, 1:]).abs() > 2)
-    kinds = torch.arange(1, W.N_OBJECTS + 1)
-    on_far = (grid.flatten(1).unsqueeze(-1) == kinds) & far.unsqueeze(-1)  # [n, 49, 6]
-    return (on_far.any(1) & named).any(1)
+    on = grid.flatten(1).unsqueeze(-1) == torch.arange(1, W.N_OBJECTS + 1)  # [n, 49, 6]
+    return (on & ~far.unsqueeze(-1)).any(1), (on & far.unsqueeze(-1)).any(1)
+
+
+def hidden(grid: torch.Tensor, agent: torch.Tensor, named: torch.Tensor) -> torch.Tensor:
+    """Bool ``[n]``: some kind with ``named [n, 6]`` lies on the grid outside the window."""
+    return (views(grid, agent)[1] & named).any(1)
 
 
 def posterior_maps(grid, agent, facing, required, want, gen, draws=20000, rounds=20):
@@ -110,6 +115,10 @@ def main() -> None:
         grid_at.append(world.grid)
     agent_at, grid_at = torch.stack(agent_at, 1), torch.stack(grid_at, 1)
     hidden_then = hidden(grid_at[rows, first_off], agent_at[rows, first_off], named)
+    seen = torch.stack([views(grid_at[:, t], agent_at[:, t])[0] for t in range(W.HORIZON)], 1)
+    seen_by = seen.cummax(1).values[rows, first_off]  # [N, 6] in view at some step <= then
+    far_then = views(grid_at[rows, first_off], agent_at[rows, first_off])[1] & named
+    never_seen = (far_then & ~seen_by).any(1)
     hidden_start = hidden(grid, agent, named)
     now = (distance[:, 0] == 1) & optimal[rows, 0, actions[:, 0]]
     lost_first = ~out["success"] & ~now & (distance[:, 1] == 0)
@@ -124,8 +133,8 @@ def main() -> None:
             bound[i] = first_step_bound(f, grid[i], agent[i], facing[i], named[i:i + 1],
                                         args.samples, gen)
     print(f"{args.checkpoint} on {args.split}:\n")
-    print("| set | episodes | success | failed (hidden) | success, all in view / not | "
-          "lost at step 1 | first-step bound |")
+    print("| set | episodes | success | failed (hidden, never seen) | success, all in view / "
+          "not | lost at step 1 | first-step bound |")
     print("|---|---:|---:|---:|---:|---:|---:|")
     for name, idx in groups.items():
         idx = torch.tensor(idx)
@@ -136,7 +145,8 @@ def main() -> None:
             return f"{100 * ok[mask].float().mean():.0f} % ({int(mask.sum())})"
         b = f"{100 * sum(bound[int(i)] for i in idx) / len(idx):.1f} %" if bound else "–"
         print(f"| {name} | {len(idx)} | {100 * ok.float().mean():.1f} % | {int(fail.sum())} "
-              f"({int((fail & hidden_then[idx]).sum())}) | {rate(view)} / {rate(~view)} | "
+              f"({int((fail & hidden_then[idx]).sum())}, {int((fail & never_seen[idx]).sum())}) "
+              f"| {rate(view)} / {rate(~view)} | "
               f"{100 * lost_first[idx].float().mean():.1f} % | {b} |")
 
 

@@ -5,7 +5,8 @@
         [--decode beam|greedy] [--beam 10]
 
 For every split (``<data>/<split>/test.jsonl``; a missing one is an error) it scores the rows
-Random, Supervised, RL, RL+gen, IML, IML+gen, the end-to-end seq2seq baseline and the true
+Random, Supervised, RL, RL+gen, IML, IML+gen, IML with the episode-end reward
+(``weak.early_factor=0``, beyond the paper), the end-to-end seq2seq baseline and the true
 formulas (Plan's ceiling for the planner) with :func:`ltl_torchrl.eval.parser.evaluate`
 (masked beam search, width 10), beside the paper's figures (SPEC §6). The machine split reads
 ``<checkpoints>/parser-<tag>.pt``, any other split ``parser-<tag>-<split>.pt``; a missing
@@ -39,9 +40,9 @@ from ltl_torchrl.trainer.checkpoint import CheckpointError  # noqa: E402
 
 #: (row name, checkpoint tag); tag None: Random, "truth": the true formulas.
 ROWS = [("Random", None), ("Supervised", "supervised"), ("RL", "rl"), ("RL+gen", "rl-gen"),
-        ("IML", "iml"), ("IML+gen", "iml-gen"), ("End-to-end baseline", "seq2seq"),
-        ("True formulas", "truth")]
-WEAK = ("rl", "rl-gen", "iml", "iml-gen")
+        ("IML", "iml"), ("IML+gen", "iml-gen"), ("IML, episode-end reward", "iml-end"),
+        ("End-to-end baseline", "seq2seq"), ("True formulas", "truth")]
+WEAK = ("rl", "rl-gen", "iml", "iml-gen", "iml-end")
 CLASSES = ("guarantee", "safety", "obligation", "recurrence", "persistence", "reactivity")
 
 #: The paper's figures (SPEC §6, percent): machine-generated and human-written test sets.

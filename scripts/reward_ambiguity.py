@@ -5,9 +5,12 @@ beam, and random valid formulas — with ``R(z, E)`` (acceptance of every demo, 
 planner's mean likelihood of the demonstrated actions, SPEC §5) and report how often the
 best-rewarded candidate is equivalent to the truth, and the truth's rank among the accepted
 candidates. A perfect optimiser of ``R`` can reach no higher Exact than this.
+``--early-factor`` and ``--size-decay`` measure the trainer's ``weak.early_factor`` and
+``weak.size_decay`` variants of the reward.
 
     python scripts/reward_ambiguity.py [--split data/machine/train.jsonl] [--commands 100]
         [--planner checkpoints/planner.pt] [--parser checkpoints/parser-supervised.pt]
+        [--early-factor 1.0] [--size-decay 1.0]
 """
 
 from __future__ import annotations
@@ -35,11 +38,15 @@ def main() -> None:
     ap.add_argument("--random", type=int, default=256, help="random candidates per command")
     ap.add_argument("--budget", type=int, default=12, help="their length budget (tokens)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--early-factor", type=float, default=1.0)
+    ap.add_argument("--size-decay", type=float, default=1.0)
     args = ap.parse_args()
     torch.set_num_threads(1)
     commands = load_commands(args.split, require_formula=True)[: args.commands]
     scorer = PlannerScorer(load_planner(args.planner), [c.demos for c in commands])
-    rewards = FormulaRewards([[d.trace for d in c.demos] for c in commands], scorer)
+    rewards = FormulaRewards([[d.trace for d in c.demos] for c in commands], scorer,
+                             early_factor=args.early_factor,
+                             size_decay=args.size_decay)
     parser = load_parser(args.parser)
     vocab = parser.formulas
     gen = torch.Generator().manual_seed(args.seed)
@@ -68,7 +75,8 @@ def main() -> None:
         ranks.append(sum(v > float(r[0]) for v in rivals) / max(len(rivals), 1))
     n = len(commands)
     print(f"{n} commands of {args.split}; candidates: truth + beam 10 of {args.parser} + "
-          f"{args.random} random (budget {args.budget}); reward: {args.planner}")
+          f"{args.random} random (budget {args.budget}); reward: {args.planner}, early factor "
+          f"{args.early_factor}, size decay {args.size_decay}")
     print(f"accepted candidates per command: {statistics.mean(accepted_n):.1f} (median "
           f"{statistics.median(accepted_n)})")
     print(f"argmax R is equivalent to the truth: {100 * top_ok / n:.1f} %")

@@ -27,7 +27,7 @@ from torchrl.data.tensor_specs import Binary, Bounded, Categorical, Composite, U
 from torchrl.envs.common import EnvBase
 
 from ltl_torchrl.envs.formula_mask import FormulaMask, random_formulas
-from ltl_torchrl.ltl import Formula, LTLSyntaxError, accepts, ground
+from ltl_torchrl.ltl import Formula, LTLSyntaxError, accepts, dfa_for, ground
 from ltl_torchrl.ltl.tokens import PAD, Vocabulary
 
 Trace = Sequence[Collection[str]]
@@ -40,6 +40,19 @@ def accepts_all(formula: Formula, traces: Sequence[Trace]) -> bool:
     return all(accepts(g, trace) for trace in traces)
 
 
+def accepts_early(formula: Formula, traces: Sequence[Trace]) -> bool:
+    """Whether the grounding of ``formula`` accepts a proper prefix of some trace: an episode
+    under it would have ended there (SPEC §2), before the demonstration did.
+
+    >>> from ltl_torchrl.ltl import parse
+    >>> trace = [set(), {"tree", "closer_tree"}, {"tree"}]
+    >>> accepts_all(parse("F tree"), [trace]), accepts_early(parse("F tree"), [trace])
+    (True, True)
+    """
+    dfa = dfa_for(ground(formula))
+    return any(any(dfa.run(trace[:-1])) for trace in traces)
+
+
 class FormulaRewards:
     """``R(z, E)`` for (command index, formula) pairs: acceptance first, then a scorer, cached.
 
@@ -48,7 +61,11 @@ class FormulaRewards:
     circuit). Otherwise ``R = scorer(commands, formulas)``, called once per batch with the
     accepted pairs not seen before (the planner-based likelihood: mean over demos of mean over
     steps of ``p(y_j | z, y_<j, e)``, see ``models.reward.PlannerScorer``); with
-    ``scorer=None`` an accepted formula earns 1.
+    ``scorer=None`` an accepted formula earns 1. Two factors beyond SPEC §5 multiply it:
+    ``early_factor`` when the formula already accepts a proper prefix of some demonstration
+    (:func:`accepts_early`; the demonstrations are episodes, which end as soon as the formula
+    holds; 0 rewards only formulas first satisfied where every demonstration ends), and
+    ``size_decay ** z.size`` (tokens), a simplicity prior. Both default to 1 (off).
 
     With ``cache=True`` every (command, formula) pair is evaluated once, ever (repeats within a
     batch included); ``cache=False`` checks and scores every row. ``scored`` counts the pairs
@@ -61,9 +78,14 @@ class FormulaRewards:
     """
 
     def __init__(self, traces: Sequence[Sequence[Trace]], scorer: Scorer | None = None, *,
-                 cache: bool = True):
+                 cache: bool = True, early_factor: float = 1.0, size_decay: float = 1.0):
+        if not 0 <= early_factor <= 1:
+            raise ValueError(f"early_factor must be in [0, 1], got {early_factor}")
+        if not 0 < size_decay <= 1:
+            raise ValueError(f"size_decay must be in (0, 1], got {size_decay}")
         self.traces = [[tuple(frozenset(s) for s in tr) for tr in demos] for demos in traces]
         self.scorer, self.use_cache = scorer, cache
+        self.early_factor, self.size_decay = early_factor, size_decay
         self.cache: dict[tuple[int, Formula], float] = {}
         self._accepted: dict[tuple[int, Formula], bool] = {}
         self.scorer_calls = self.scored = self.hits = 0
@@ -80,6 +102,15 @@ class FormulaRewards:
                 self._accepted[key] = ok
         return ok
 
+    def factor(self, command: int, formula: Formula) -> float:
+        """What multiplies the scorer's value: 0 if rejected, else the two factors (class doc)."""
+        if not self.accepted(command, formula):
+            return 0.0
+        f = self.size_decay ** formula.size
+        if self.early_factor < 1 and accepts_early(formula, self.traces[command]):
+            f *= self.early_factor
+        return f
+
     def __call__(self, commands: Sequence[int], formulas: Sequence[Formula | None]
                  ) -> torch.Tensor:
         """``[N]`` float32 rewards."""
@@ -87,6 +118,7 @@ class FormulaRewards:
         pending: list[tuple[int, Formula]] = []  # pairs for the scorer, in first-seen order
         slots: list[list[int]] = []  # rows that take each pending pair's value
         where: dict[tuple[int, Formula], int] = {}
+        factors: list[float] = []  # factor() of each pending pair
         for i, (c, f) in enumerate(zip(commands, formulas, strict=True)):
             if f is None:
                 continue
@@ -96,10 +128,11 @@ class FormulaRewards:
                 self.hits += 1
             elif self.use_cache and key in where:
                 slots[where[key]].append(i)
-            elif self.accepted(*key):
+            elif (factor := self.factor(*key)) > 0:
                 where[key] = len(pending)
                 pending.append(key)
                 slots.append([i])
+                factors.append(factor)
             elif self.use_cache:
                 self.cache[key] = 0.0
         if pending:
@@ -110,7 +143,8 @@ class FormulaRewards:
                 self.scored += len(pending)
                 values = self.scorer([c for c, _ in pending], [f for _, f in pending])
                 values = torch.as_tensor(values, dtype=torch.float32).reshape(-1).tolist()
-            for key, rows, v in zip(pending, slots, values, strict=True):
+            for key, rows, v, factor in zip(pending, slots, values, factors, strict=True):
+                v *= factor
                 if self.use_cache:
                     self.cache[key] = float(v)
                 for i in rows:

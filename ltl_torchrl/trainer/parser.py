@@ -59,6 +59,7 @@ class DataConfig:
 @dataclass
 class OptimConfig:
     lr: float = 1e-3
+    lr_decay: float = 1.0  # the learning rate of epoch e (0-based) is lr * lr_decay ** e
     batch_size: int = 32
     epochs: int = 40
     grad_clip: float = 5.0
@@ -75,6 +76,9 @@ class WeakConfig:
 
     planner: str = "checkpoints/planner.pt"  # the reward's planner (SPEC §5)
     reward: str = "planner"  # planner: R(z, E) of SPEC §5 | accept: 1 if every demo accepted
+    early_factor: float = 1.0  # R(z, E) * this when z accepts a demo before its end (SPEC §2
+    #                            episodes would stop there); 1: SPEC §5, 0: such z earn 0
+    size_decay: float = 1.0  # R(z, E) * size_decay ** (tokens of z): simplicity prior (1: off)
     samples: int = 16  # K formulas per command per batch (the paper's IML: 128)
     commands: int = 64  # B commands per collector batch
     epsilon: float = 0.15  # ε-dithering at epoch 0 ...
@@ -212,7 +216,9 @@ def _fit(cfg: Config, model, train_epoch: Callable[[int, torch.optim.Optimizer],
     for epoch in bar:
         model.train()
         t0 = time.monotonic()
-        sums = train_epoch(epoch, optim)
+        for group in optim.param_groups:  # from the epoch alone, so a resumed run agrees
+            group["lr"] = cfg.optim.lr * cfg.optim.lr_decay ** epoch
+        sums = {**train_epoch(epoch, optim), "lr": optim.param_groups[0]["lr"]}
         model.eval()
         metrics = validate()
         score = key(metrics)
@@ -380,6 +386,8 @@ def run(cfg: Config) -> dict:
     setup(cfg.seed, cfg.threads)
     if cfg.method not in METHODS:
         raise ConfigError(f"method={cfg.method!r} is not available; known: {', '.join(METHODS)}")
+    if not 0 < cfg.optim.lr_decay <= 1:
+        raise ConfigError(f"optim.lr_decay must be in (0, 1], got {cfg.optim.lr_decay}")
     return METHODS[cfg.method](cfg)
 
 

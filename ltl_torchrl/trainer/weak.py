@@ -55,6 +55,7 @@ from ltl_torchrl.trainer.common import ConfigError, repo_path, require_file
 from ltl_torchrl.trainer.loggers import log_executions
 from ltl_torchrl.trainer.parser import (
     Config,
+    WeakConfig,
     _fit,
     _splits,
     _trim,
@@ -71,6 +72,10 @@ def check(cfg: Config) -> None:
     w = cfg.weak
     if w.reward not in REWARDS:
         raise ConfigError(f"weak.reward={w.reward!r} is not one of {', '.join(REWARDS)}")
+    if not 0 < w.size_decay <= 1:
+        raise ConfigError(f"weak.size_decay must be in (0, 1], got {w.size_decay}")
+    if not 0 <= w.early_factor <= 1:
+        raise ConfigError(f"weak.early_factor must be in [0, 1], got {w.early_factor}")
     if w.baseline not in BASELINES:
         raise ConfigError(f"weak.baseline={w.baseline!r} is not one of {', '.join(BASELINES)}")
     if w.weighting not in WEIGHTINGS:
@@ -111,12 +116,14 @@ def reward_planner(cfg: Config) -> CompositionalPlanner | None:
         raise ConfigError(f"weak.planner {path} is not a planner checkpoint: {reason}") from None
 
 
-def make_rewards(commands: Sequence[Command], planner: CompositionalPlanner | None
-                 ) -> FormulaRewards:
+def make_rewards(commands: Sequence[Command], planner: CompositionalPlanner | None,
+                 w: WeakConfig) -> FormulaRewards:
     """``R(z, E)`` for ``commands`` (cached): acceptance, then the planner's likelihood (only
-    acceptance without a planner)."""
+    acceptance without a planner), times ``w.early_factor`` and ``w.size_decay`` (class doc of
+    ``FormulaRewards``)."""
     scorer = None if planner is None else PlannerScorer(planner, [c.demos for c in commands])
-    return FormulaRewards([[d.trace for d in c.demos] for c in commands], scorer)
+    return FormulaRewards([[d.trace for d in c.demos] for c in commands], scorer,
+                          early_factor=w.early_factor, size_decay=w.size_decay)
 
 
 def show_executions(parser: Parser, planner: CompositionalPlanner, commands: Sequence[Command]):
@@ -156,7 +163,7 @@ def train(cfg: Config) -> dict:
     parser = Parser(WordVocab.build(c.sentence for c in train_cmds), cfg.model)
     print(parser.init_embeddings())
     planner = reward_planner(cfg)
-    rewards, val_rewards = make_rewards(train_cmds, planner), make_rewards(val, planner)
+    rewards, val_rewards = make_rewards(train_cmds, planner, w), make_rewards(val, planner, w)
     tokens, lengths = parser.words.encode_batch([c.sentence for c in train_cmds],
                                                 cfg.model.max_words)
     ids = [t[:n].tolist() for t, n in zip(tokens, lengths.tolist(), strict=True)]

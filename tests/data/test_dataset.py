@@ -47,6 +47,9 @@ def test_every_demo_replays_and_satisfies_its_grounded_formula(name, request):
         sets = [set(s) for s in d.trace]
         assert accepts(f, sets)
         assert not accepts(f, sets[:1])  # never already satisfied at step 0
+        # a shortest demonstration ends where an episode under its formula ends: no shorter
+        # prefix is accepted (what weak.acceptance=first relies on)
+        assert not any(accepts(f, sets[:j]) for j in range(1, len(sets)))
         assert 1 <= len(d.actions) <= 20
         assert set(c.parsed.atoms()) <= set(d.map.objects)  # the command's objects are placed
     assert all(len(c.demos) == (3 if name == "machine" else 2) for c in commands)

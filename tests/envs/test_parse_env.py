@@ -3,11 +3,13 @@ never re-scores a (command, formula) pair, K formulas per command are a batch di
 
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
-from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv, accepts_all
-from ltl_torchrl.ltl import Vocabulary, parse
+from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv, accepts_all, accepts_early
+from ltl_torchrl.ltl import Atom, Formula, Vocabulary, accepts, ground, parse
 
 APPLE = [set(), {"closer_apple"}, {"apple", "closer_apple"}]  # walk to the apple, take it
 FLAG = [set(), {"flag", "closer_flag"}]
@@ -41,6 +43,53 @@ def test_acceptance_uses_the_grounded_formula():
     assert accepts_all(parse("G apple"), [[{"closer_apple"}, {"apple"}]])
     assert not accepts_all(parse("F flag"), [APPLE])
     assert not accepts_all(parse("F apple"), [APPLE, FLAG])  # every demo must be accepted
+
+
+FORMULAS = st.recursive(
+    st.sampled_from([Atom("apple"), Atom("tree")]),
+    lambda c: st.builds(lambda op, x: Formula(op, (x,)), st.sampled_from("!XFG"), c)
+    | st.builds(lambda op, x, y: Formula(op, (x, y)), st.sampled_from("&|U"), c, c),
+    max_leaves=5)
+TRACES_ = st.lists(st.frozensets(st.sampled_from(["apple", "tree", "closer_apple",
+                                                  "closer_tree"])), min_size=1, max_size=5)
+
+
+@settings(max_examples=300, deadline=None)
+@given(FORMULAS, TRACES_)
+def test_accepted_early_means_a_proper_prefix_is_accepted(f, trace):
+    g = ground(f)
+    assert accepts_early(f, [trace]) == any(accepts(g, trace[:j]) for j in range(1, len(trace)))
+    assert accepts_all(f, [trace]) == accepts(g, trace)
+
+
+def test_early_factor_scales_formulas_a_demo_would_have_ended_on_earlier():
+    # APPLE: step 1 approaches the apple, step 2 is next to it; "F closer_apple" already holds
+    # at step 1, so an episode under it would have stopped there
+    candidates = [parse("F apple"), parse("F closer_apple"), parse("F (apple & closer_apple)")]
+    assert FormulaRewards(TRACES)([0] * 3, candidates).tolist() == [1.0, 1.0, 1.0]
+    half = FormulaRewards(TRACES, CountingScorer(), early_factor=0.5)
+    plain = FormulaRewards(TRACES, CountingScorer())
+    assert half([0] * 3, candidates).tolist() == pytest.approx(
+        [v * w for v, w in zip(plain([0] * 3, candidates).tolist(), [1, 0.5, 1], strict=True)])
+    scorer = CountingScorer()
+    strict = FormulaRewards(TRACES, scorer, early_factor=0.0)
+    assert strict([0] * 3, candidates)[1] == 0.0 and scorer.pairs == [(0, candidates[0]),
+                                                                    (0, candidates[2])]
+    assert strict.accepted(0, candidates[1])  # still accepted (Exec), just not rewarded
+    with pytest.raises(ValueError, match="early_factor"):
+        FormulaRewards(TRACES, early_factor=1.5)
+
+
+def test_size_decay_prefers_the_shorter_of_equally_scored_formulas():
+    short, long = parse("F apple"), parse("F apple | F apple")
+    plain = FormulaRewards(TRACES)
+    assert plain([0, 0], [short, long]).tolist() == [1.0, 1.0]
+    decayed = FormulaRewards(TRACES, size_decay=0.9)
+    r = decayed([0, 0, 1], [short, long, short])
+    assert r.tolist() == pytest.approx([0.9 ** short.size, 0.9 ** long.size, 0.0])
+    assert r[0] > r[1]
+    with pytest.raises(ValueError, match="size_decay"):
+        FormulaRewards(TRACES, size_decay=0.0)
 
 
 def test_reward_is_the_scorers_and_the_cache_avoids_rescoring():

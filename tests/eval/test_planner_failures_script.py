@@ -37,6 +37,13 @@ def test_hidden_means_a_named_object_outside_the_window():
     tree = torch.tensor([[a == "tree" for a in BASE_ATOMS]] * 2)
     assert script.hidden(grid, agent, apple).tolist() == [False, False]
     assert script.hidden(grid, agent, tree).tolist() == [True, True]
+    in_view, out_of_view = script.views(grid, agent)
+    apple_i, tree_i = BASE_ATOMS.index("apple"), BASE_ATOMS.index("tree")
+    assert in_view[:, apple_i].tolist() == [True, True]
+    assert out_of_view[:, tree_i].tolist() == [True, True]
+    assert not (in_view & out_of_view).any()
+    assert not in_view[:, BASE_ATOMS.index("flag")].any()  # not on the map: neither
+    assert not out_of_view[:, BASE_ATOMS.index("flag")].any()
 
 
 def test_first_step_bound_is_one_in_view_and_below_one_for_a_guess():

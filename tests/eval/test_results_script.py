@@ -69,9 +69,10 @@ def test_results_markdown_rows_and_numbers(setup, capsys):
             for line in md.split("### Per class")[0].splitlines()  # the main table
             if line.startswith("| ") and "|---" not in line}
     for name in ("Random", "Supervised", "RL", "RL+gen", "IML", "IML+gen",
-                 "End-to-end baseline", "True formulas"):
+                 "IML, episode-end reward", "End-to-end baseline", "True formulas"):
         assert name in rows, name
-    for name in ("RL", "RL+gen", "IML", "IML+gen", "End-to-end baseline"):
+    for name in ("RL", "RL+gen", "IML", "IML+gen", "IML, episode-end reward",
+                 "End-to-end baseline"):
         assert rows[name][1] == "not trained"
         assert f"parser-{script.ROWS[[r for r, _ in script.ROWS].index(name)][1]}.pt" in md
     assert "warning: RL on machine" in printed.err and "not trained" in md

@@ -73,6 +73,17 @@ def test_rerun_resumes_from_the_last_epoch(trained, data_dir, capsys):
         run_stage("parser", cfg(data_dir, out, model={"dec_hidden": 48}))
 
 
+def test_lr_decay_sets_each_epochs_rate_also_after_a_resume(data_dir, tmp_path):
+    over = dict(optim={"epochs": 2, "lr_decay": 0.5})
+    first = run_stage("parser", cfg(data_dir, tmp_path, **over))
+    again = run_stage("parser", cfg(data_dir, tmp_path, optim={"epochs": 3, "lr_decay": 0.5}))
+    rates = [h["train/lr"] for h in again["history"]]
+    assert rates == pytest.approx([1e-2, 5e-3, 2.5e-3])
+    assert [h["train/lr"] for h in first["history"]] == rates[:2]
+    with pytest.raises(ConfigError, match="optim.lr_decay"):
+        run_stage("parser", cfg(data_dir, tmp_path, optim={"lr_decay": 0.0}))
+
+
 def test_eval_cli_scores_the_checkpoint(trained, data_dir, capsys):
     out, _ = trained
     capsys.readouterr()

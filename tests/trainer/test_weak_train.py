@@ -45,9 +45,12 @@ def cfg(data_dir, out, name, **over):
     return base
 
 
-@pytest.mark.parametrize("method", ["iml", "reinforce"])
-def test_tiny_weak_run_raises_validation_exec(data_dir, tmp_path, method):
-    result = run_stage("parser", cfg(data_dir, tmp_path, method, method=method))
+@pytest.mark.parametrize("method, weak", [
+    ("iml", {}), ("reinforce", {}),
+    ("iml", {"early_factor": 0.0, "size_decay": 0.97}),  # the reward's factors
+])
+def test_tiny_weak_run_raises_validation_exec(data_dir, tmp_path, method, weak):
+    result = run_stage("parser", cfg(data_dir, tmp_path, method, method=method, weak=weak))
     execs = [h["val/exec"] for h in result["history"]]
     assert max(execs) >= 0.75 and max(execs) >= execs[0] + 0.25, execs
     assert result["best"][0] == max(execs)
@@ -104,6 +107,8 @@ def test_rerun_resumes_with_the_memory(data_dir, tmp_path, capsys):
 
 @pytest.mark.parametrize("over, message", [
     (dict(weak={"reward": "bleu"}), "weak.reward"),
+    (dict(weak={"early_factor": -1}), "weak.early_factor"),
+    (dict(weak={"size_decay": 1.5}), "weak.size_decay"),
     (dict(weak={"weighting": "softmax"}), "weak.weighting"),
     (dict(weak={"samples": 0}), "weak.samples"),
     (dict(method="reinforce", weak={"samples": 1}), "samples >= 2"),
