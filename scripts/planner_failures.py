@@ -114,10 +114,10 @@ def main() -> None:
         agent_at.append(world.agent)
         grid_at.append(world.grid)
     agent_at, grid_at = torch.stack(agent_at, 1), torch.stack(grid_at, 1)
-    hidden_then = hidden(grid_at[rows, first_off], agent_at[rows, first_off], named)
+    far_then = views(grid_at[rows, first_off], agent_at[rows, first_off])[1] & named  # [N, 6]
+    hidden_then = far_then.any(1)
     seen = torch.stack([views(grid_at[:, t], agent_at[:, t])[0] for t in range(W.HORIZON)], 1)
     seen_by = seen.cummax(1).values[rows, first_off]  # [N, 6] in view at some step <= then
-    far_then = views(grid_at[rows, first_off], agent_at[rows, first_off])[1] & named
     never_seen = (far_then & ~seen_by).any(1)
     hidden_start = hidden(grid, agent, named)
     now = (distance[:, 0] == 1) & optimal[rows, 0, actions[:, 0]]

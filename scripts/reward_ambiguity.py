@@ -44,9 +44,11 @@ def main() -> None:
     torch.set_num_threads(1)
     commands = load_commands(args.split, require_formula=True)[: args.commands]
     scorer = PlannerScorer(load_planner(args.planner), [c.demos for c in commands])
-    rewards = FormulaRewards([[d.trace for d in c.demos] for c in commands], scorer,
-                             early_factor=args.early_factor,
-                             size_decay=args.size_decay)
+    try:
+        rewards = FormulaRewards([[d.trace for d in c.demos] for c in commands], scorer,
+                                 early_factor=args.early_factor, size_decay=args.size_decay)
+    except ValueError as err:
+        ap.error(str(err))
     parser = load_parser(args.parser)
     vocab = parser.formulas
     gen = torch.Generator().manual_seed(args.seed)

@@ -72,10 +72,6 @@ def check(cfg: Config) -> None:
     w = cfg.weak
     if w.reward not in REWARDS:
         raise ConfigError(f"weak.reward={w.reward!r} is not one of {', '.join(REWARDS)}")
-    if not 0 < w.size_decay <= 1:
-        raise ConfigError(f"weak.size_decay must be in (0, 1], got {w.size_decay}")
-    if not 0 <= w.early_factor <= 1:
-        raise ConfigError(f"weak.early_factor must be in [0, 1], got {w.early_factor}")
     if w.baseline not in BASELINES:
         raise ConfigError(f"weak.baseline={w.baseline!r} is not one of {', '.join(BASELINES)}")
     if w.weighting not in WEIGHTINGS:
@@ -122,8 +118,11 @@ def make_rewards(commands: Sequence[Command], planner: CompositionalPlanner | No
     acceptance without a planner), times ``w.early_factor`` and ``w.size_decay`` (class doc of
     ``FormulaRewards``)."""
     scorer = None if planner is None else PlannerScorer(planner, [c.demos for c in commands])
-    return FormulaRewards([[d.trace for d in c.demos] for c in commands], scorer,
-                          early_factor=w.early_factor, size_decay=w.size_decay)
+    try:
+        return FormulaRewards([[d.trace for d in c.demos] for c in commands], scorer,
+                              early_factor=w.early_factor, size_decay=w.size_decay)
+    except ValueError as err:  # FormulaRewards checks the factors' ranges
+        raise ConfigError(f"weak.{err}") from None
 
 
 def show_executions(parser: Parser, planner: CompositionalPlanner, commands: Sequence[Command]):
