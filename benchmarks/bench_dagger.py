@@ -8,16 +8,23 @@ alone (the same searches, one small batch each). Both share nothing (a fresh aut
 each), the labels are checked equal, one process, one thread. Printed: labelled states per
 second of each and their ratio (the reference is measured in the same run).
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_dagger.py [--episodes 256]
+``--expert belief`` measures the window-limited expert's labels instead
+(``data.belief.belief_actions``, ``--samples`` consistent maps per state); its random maps
+differ between the two paths, so its labels are not compared.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_dagger.py [--episodes 256] \
+        [--expert belief --samples 8]
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import time
 
 import torch
 
+from ltl_torchrl.data.belief import belief_actions
 from ltl_torchrl.data.oracle import optimal_actions
 from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.maps import layout_to_maps
@@ -31,6 +38,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=256)
     ap.add_argument("--checkpoint", default="checkpoints/planner.pt")
+    ap.add_argument("--expert", choices=("oracle", "belief"), default="oracle")
+    ap.add_argument("--samples", type=int, default=8, help="belief: maps per state")
     args = ap.parse_args()
     torch.set_num_threads(1)
     tasks = make_demos(EnvConfig(), args.episodes, seed=1)
@@ -43,19 +52,25 @@ def main() -> None:
     lengths = torch.tensor([len(a) for a in run["actions"]])
     states = int(lengths.sum())
 
+    if args.expert == "oracle":
+        label = optimal_actions
+    else:
+        label = functools.partial(belief_actions, m=args.samples)
+
     t0 = time.perf_counter()
-    batched = optimal_actions(formulas, layout, actions, lengths)
+    batched = label(formulas, layout, actions, lengths)
     t_batched = time.perf_counter() - t0
     t0 = time.perf_counter()
-    alone = [optimal_actions(formulas[i: i + 1], tuple(x[i: i + 1] for x in layout),
-                             actions[i: i + 1], lengths[i: i + 1]) for i in range(len(formulas))]
+    alone = [label(formulas[i: i + 1], tuple(x[i: i + 1] for x in layout),
+                   actions[i: i + 1], lengths[i: i + 1]) for i in range(len(formulas))]
     t_alone = time.perf_counter() - t0
-    assert torch.equal(batched[0], torch.cat([a[0] for a in alone]))
-    assert torch.equal(batched[1], torch.cat([a[1] for a in alone]))
+    if args.expert == "oracle":
+        assert torch.equal(batched[0], torch.cat([a[0] for a in alone]))
+        assert torch.equal(batched[1], torch.cat([a[1] for a in alone]))
     for name, seconds in (("batched", t_batched), ("one by one", t_alone)):
         print(f"{name:>10}: {states / seconds:8.0f} labelled states/s ({seconds:.1f} s)")
-    print(f"batched / one by one: {t_alone / t_batched:.1f}x ({args.episodes} executions, "
-          f"{states} states, success {run['success'].float().mean():.2f})")
+    print(f"{args.expert} batched / one by one: {t_alone / t_batched:.1f}x ({args.episodes} "
+          f"executions, {states} states, success {run['success'].float().mean():.2f})")
 
 
 if __name__ == "__main__":

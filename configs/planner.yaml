@@ -66,6 +66,10 @@ dagger:  # after behaviour cloning: the planner executes, the oracle labels its 
   epochs: 1  # imitation epochs over demos + all labelled executions, per round
   greedy: false  # sample the executions from the planner
   lr: 3.0e-4  # learning rate of the DAgger epochs
+  expert: oracle  # labels: oracle (sees the whole map) or belief (only the cells seen so far)
+  samples: 8  # belief: consistent maps drawn per labelled state
+  position: false  # belief: the expert also knows where the robot stands (session 6 runs: true)
+  demos: true  # keep the behaviour-cloning demonstrations in the DAgger aggregate
 
 optim:
   name: adam  # released: rmsprop

@@ -386,19 +386,31 @@ def optimal_actions(
     g = product.step(product.initial(parsed), code)
     optimal = torch.zeros(n, t_len, N_ACTIONS, dtype=torch.bool)
     distance = torch.zeros(n, t_len, dtype=torch.int64)
-    counters = {"expanded": 0, "states": 0, "dfa_misses": 0}
-    gen = torch.Generator().manual_seed(0)  # ties are pooled, so the result does not depend on it
     for t in range(t_len):
         here = (lengths > t).nonzero()[:, 0]
-        for chunk in here.split(max_problems):
-            _, first, depth = _search(product, _take(world, chunk), code[chunk], g[chunk], gen,
-                                      horizon - t, counters)
-            optimal[chunk, t] = first
-            distance[chunk, t] = depth
+        optimal[here, t], distance[here, t] = shortest_continuations(
+            product, _take(world, here), code[here], g[here], horizon - t, max_problems)
         if t + 1 < t_len:
             world, code = _step(world, actions[:, t])
             g = product.step(g, code)
     return optimal, distance
+
+
+def shortest_continuations(product: TransitionCache, world: W.World, code: Tensor, g: Tensor,
+                           horizon: int, max_problems: int = 512) -> tuple[Tensor, Tensor]:
+    """From each state (``world`` rows, letters ``code [n]`` just observed, automaton states
+    ``g [n]`` after them), the actions that begin a shortest continuation satisfying the
+    formula within ``horizon`` steps ``[n, 5]`` bool (every tie) and its length ``[n]`` (0: none,
+    or the formula already holds)."""
+    n = len(g)
+    first = torch.zeros(n, N_ACTIONS, dtype=torch.bool)
+    depth = torch.zeros(n, dtype=torch.int64)
+    counters = {"expanded": 0, "states": 0, "dfa_misses": 0}
+    gen = torch.Generator().manual_seed(0)  # ties are pooled, so the result does not depend on it
+    for chunk in torch.arange(n).split(max_problems):
+        _, first[chunk], depth[chunk] = _search(product, _take(world, chunk), code[chunk],
+                                                g[chunk], gen, horizon, counters)
+    return first, depth
 
 
 def _group_or(group: Tensor, bits: Tensor) -> Tensor:

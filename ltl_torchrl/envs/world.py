@@ -229,9 +229,23 @@ def object_positions(cells: Tensor) -> Tensor:
     return positions[:, 1 : N_OBJECTS + 1]
 
 
-def _faced(here: Tensor, facing: Tensor) -> Tensor:
+def faced_cell(here: Tensor, facing: Tensor) -> Tensor:
     """The flat cell the robot faces ``[n]`` (``CELLS`` when off the map)."""
     return _tables(here.device).neighbour.index_select(0, here * len(FACINGS) + facing)
+
+
+def window_cells(agent: Tensor) -> Tensor:
+    """Bool ``[n, CELLS]``: the cells inside the window of a robot at ``agent [n, 2]``."""
+    cells = _tables(agent.device).window.index_select(0, flat_cell(agent))  # [n, 25]
+    inside = torch.zeros(len(agent), CELLS + 1, dtype=torch.bool, device=agent.device)
+    return inside.scatter_(1, cells, True)[:, :CELLS]
+
+
+def neighbour_counts(occupied: Tensor) -> Tensor:
+    """``[n, CELLS]``: how many of each cell's 4-neighbours are ``occupied [n, CELLS]``."""
+    neighbours = _tables(occupied.device).neighbour.view(CELLS, len(FACINGS))
+    padded = torch.cat([occupied, torch.zeros_like(occupied[:, :1])], 1)  # off-map: empty
+    return padded[:, neighbours].sum(-1)
 
 
 def observe(world: World) -> Observation:
@@ -331,7 +345,7 @@ def step(world: World, action: Tensor) -> tuple[World, Observation]:
     is_move = action < USE
     facing = torch.where(is_move, action, world.facing)
     here = flat_cell(world.agent)
-    target = _faced(here, facing)  # [n]; the move's target, or the cell `use` acts on
+    target = faced_cell(here, facing)  # [n]; the move's target, or the cell `use` acts on
     cells = with_off_map(world.grid)
     content = cells.gather(1, target[:, None])[:, 0]
     moved = is_move & blocks(content).logical_not_()
@@ -344,7 +358,7 @@ def step(world: World, action: Tensor) -> tuple[World, Observation]:
 
     positions = object_positions(cells)
     distance = object_distances(here, positions, inventory)
-    facing_kind = positions == _faced(here, facing)[:, None]
+    facing_kind = positions == faced_cell(here, facing)[:, None]
     closer = closer_rule(distance, world.distance, world.closer, picked, facing_kind)
     world = World(
         grid=cells[:, :CELLS].view(n, SIZE, SIZE),

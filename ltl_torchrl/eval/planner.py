@@ -16,7 +16,9 @@
 
 Reported: the planner's greedy success rate (overall and per class), the same for the uniform
 random policy (one sample per episode, ``--seed``), and the oracle, which is 100% by
-construction (every episode is on a map where it found a demonstration). Bad inputs (missing
+construction (every episode is on a map where it found a demonstration); with
+``--window-expert MAPS``, the window-limited expert of :mod:`ltl_torchrl.data.belief` (what a
+policy that knows only the cells seen so far can reach). Bad inputs (missing
 or foreign checkpoint, unparsable line) print one ``error:`` line and exit with status 2.
 """
 
@@ -30,7 +32,8 @@ from pathlib import Path
 
 import torch
 
-from ltl_torchrl.envs.maps import Map
+from ltl_torchrl.data.belief import belief_rollout
+from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.ltl import LTLSyntaxError, parse, syntactic_class
 from ltl_torchrl.models.planner import CompositionalPlanner, load_planner
 from ltl_torchrl.trainer.planner_utils import (
@@ -134,14 +137,22 @@ def items_from_split(path: str | Path, episodes: int | None) -> list[EvalItem]:
     return items
 
 
-def evaluate_items(net: CompositionalPlanner, items: Sequence[EvalItem], seed: int) -> dict:
-    """Planner (greedy) vs random policy vs oracle on ``items``: rates overall and per class."""
+def evaluate_items(net: CompositionalPlanner, items: Sequence[EvalItem], seed: int,
+                   expert_maps: int = 0) -> dict:
+    """Planner (greedy) vs random policy vs oracle on ``items``: rates overall and per class;
+    with ``expert_maps`` > 0 also the window-limited expert (``data.belief``) over that many
+    consistent maps per step."""
     ok, lengths = run_episodes(net, items, greedy=True)
     rnd, _ = run_episodes(uniform_policy(net.config), items, greedy=False, seed=seed)
     planner, random_ = success_table(items, ok), success_table(items, rnd)
+    expert = None
+    if expert_maps:
+        _, won = belief_rollout([it.formula for it in items],
+                                maps_to_layout([it.map for it in items]), expert_maps, seed)
+        expert = success_table(items, won.tolist())
     classes = [k for k in planner if k not in ("classes", "all")]
     counts = {c: sum(it.cls == c for it in items) for c in classes}
-    return {
+    out = {
         "episodes": len(items),
         "success_rate": planner["all"],
         "random_success_rate": random_["all"],
@@ -149,21 +160,26 @@ def evaluate_items(net: CompositionalPlanner, items: Sequence[EvalItem], seed: i
         "mean_episode_length": sum(lengths) / len(lengths),
         "per_class": {
             c: {"episodes": counts[c], "success_rate": planner[c], "random": random_[c],
-                "oracle": 1.0}
+                "oracle": 1.0, **({"window_expert": expert[c]} if expert else {})}
             for c in classes
         },
     }
+    if expert:
+        out["window_expert_success_rate"] = expert["all"]
+    return out
 
 
 def table(result: dict) -> str:
     """The result as a plain-text table."""
-    rows = [("set", "episodes", "planner", "random", "oracle")]
+    expert = "window_expert_success_rate" in result
+    rows = [("set", "episodes", "planner", "random", "oracle") + (("window expert",) * expert)]
     for c, r in result["per_class"].items():
         rows.append((c, str(r["episodes"]), f"{r['success_rate']:.1%}", f"{r['random']:.1%}",
-                     "100.0%"))
+                     "100.0%") + ((f"{r['window_expert']:.1%}",) if expert else ()))
     rows.append(("all", str(result["episodes"]), f"{result['success_rate']:.1%}",
-                 f"{result['random_success_rate']:.1%}", "100.0%"))
-    widths = [max(len(r[i]) for r in rows) for i in range(5)]
+                 f"{result['random_success_rate']:.1%}", "100.0%")
+                + ((f"{result['window_expert_success_rate']:.1%}",) if expert else ()))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     return "\n".join("  ".join(x.ljust(w) for x, w in zip(r, widths, strict=True)) for r in rows)
 
 
@@ -177,6 +193,9 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                     help="episodes per formula (--formulas, default 10) or at most per line "
                          "(--split, default all demos)")
     ap.add_argument("--seed", type=int, default=0, help="maps (--formulas) and random policy")
+    ap.add_argument("--window-expert", type=int, default=0, metavar="MAPS",
+                    help="also run the window-limited expert with MAPS consistent maps per "
+                         "step (0: off; 8 takes ~1 min for 800 episodes)")
     ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
 
@@ -184,6 +203,8 @@ def main(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)
     if args.episodes is not None and args.episodes < 1:
         raise EvalError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.window_expert < 0:
+        raise EvalError(f"--window-expert must be >= 0, got {args.window_expert}")
     net = load_checkpoint_planner(args.checkpoint)
     skipped: list[str] = []
     if args.formulas:
@@ -192,7 +213,8 @@ def main(args: argparse.Namespace) -> int:
             raise EvalError(f"no formula of {args.formulas} is feasible on the maps drawn")
     else:
         items = items_from_split(args.split, args.episodes)
-    result = {"checkpoint": str(args.checkpoint), **evaluate_items(net, items, args.seed),
+    result = {"checkpoint": str(args.checkpoint), **evaluate_items(net, items, args.seed,
+                                                                  args.window_expert),
               "skipped": skipped}
     if args.json:
         print(json.dumps(result, indent=2))

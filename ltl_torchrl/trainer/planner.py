@@ -131,6 +131,10 @@ class DaggerConfig:
     epochs: int = 1  # imitation epochs over the aggregate after each round
     greedy: bool = False  # execute greedily (else sample from the planner)
     lr: float = 3.0e-4  # learning rate of these epochs (behaviour cloning: imitation.lr)
+    expert: str = "oracle"  # labels: oracle (sees the map) or belief (sees what was seen)
+    samples: int = 8  # belief: consistent maps per labelled state
+    position: bool = False  # belief: the expert also knows where the robot stands
+    demos: bool = True  # keep the behaviour-cloning demonstrations in the aggregate
 
 
 @dataclass
@@ -204,6 +208,9 @@ def check_config(cfg: Config) -> None:
             cfg.dagger.episodes < 1 or cfg.dagger.epochs < 1):
         raise ConfigError("dagger.rounds must be >= 0, and with rounds > 0 dagger.episodes and "
                           "dagger.epochs must be >= 1")
+    if cfg.dagger.expert not in ("oracle", "belief") or cfg.dagger.samples < 1:
+        raise ConfigError(f"dagger.expert must be oracle or belief (got {cfg.dagger.expert!r}) "
+                          f"and dagger.samples >= 1 (got {cfg.dagger.samples})")
     if cfg.loss.kind not in ("a2c", "ppo"):
         raise ConfigError(f"loss.kind must be 'a2c' or 'ppo', got {cfg.loss.kind!r}")
 
@@ -380,7 +387,8 @@ def dagger_round(cfg: Config, net: CompositionalPlanner, demos: TensorDict,
     tasks = demos[torch.randperm(len(demos), generator=gen)[: cfg.dagger.episodes]]
     t0 = time.perf_counter()
     rows = dagger_rows(net, tasks, cfg.dagger.greedy, seed=cfg.seed + round_,
-                       horizon=cfg.env.horizon)
+                       horizon=cfg.env.horizon, expert=cfg.dagger.expert,
+                       samples=cfg.dagger.samples, position=cfg.dagger.position)
     rows["round"] = torch.full((len(rows),), round_, dtype=torch.int64)
     labelled = int((rows["distance"] > 0).sum())
     print(f"[planner] DAgger round {round_ + 1}/{cfg.dagger.rounds}: {len(rows)} executions, "
@@ -411,7 +419,11 @@ def imitate(cfg: Config, net: CompositionalPlanner, optim, update, progress: Pro
         if after >= 0 and after % cfg.dagger.epochs == 0:
             dagger = dagger_round(cfg, net, demos, dagger, after // cfg.dagger.epochs,
                                   dagger_path)
-        data = demos if dagger is None else torch.cat([demos, dagger.exclude("round")])
+        if dagger is None:
+            data = demos
+        else:
+            data = dagger.exclude("round")
+            data = torch.cat([demos, data]) if cfg.dagger.demos else data
         gen = torch.Generator().manual_seed(cfg.seed + 31 * progress.imitation_epoch)
         batches = length_batches(data["length"], cfg.imitation.batch_size, gen)
         losses = torch.stack([update(loss_fn(data[rows]), IMITATION_KEYS, "accuracy",
@@ -424,6 +436,7 @@ def imitate(cfg: Config, net: CompositionalPlanner, optim, update, progress: Pro
                     for k, v in evaluate(net, items, cfg.eval.seed).items()}
         metrics["imitation/elapsed_min"] = progress.imitation_elapsed / 60
         metrics["imitation/dagger_rows"] = float(0 if dagger is None else len(dagger))
+        metrics["imitation/rows"] = float(len(data))  # rows this epoch trained on
         logger.log_metrics(metrics, step=progress.imitation_epoch)
         show_executions(cfg, net, items, logger, progress.imitation_epoch,
                         progress.imitation_epoch, "imitation/exec")

@@ -35,6 +35,7 @@ from tensordict import NonTensorStack, TensorDict
 from torchrl.envs import Compose, InitTracker, TransformedEnv
 from tqdm import tqdm
 
+from ltl_torchrl.data.belief import belief_actions
 from ltl_torchrl.data.oracle import TransitionCache, optimal_actions, solve_batch
 from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.craft import CraftEnv
@@ -286,10 +287,14 @@ def make_demos(cfg: EnvConfig, n: int, seed: int, candidates: int = 2,
 
 
 def dagger_rows(net: CompositionalPlanner, demos: TensorDict, greedy: bool = False,
-                seed: int = 0, horizon: int = W.HORIZON, chunk: int = 2048) -> TensorDict:
-    """The planner's own executions of the (formula, map) pairs of ``demos`` rows, labelled by
-    the oracle at every state they visit (:func:`ltl_torchrl.data.oracle.optimal_actions`):
-    rows in the format of :func:`make_demos`, for DAgger (Ross et al., 2011)."""
+                seed: int = 0, horizon: int = W.HORIZON, chunk: int = 2048,
+                expert: str = "oracle", samples: int = 8, position: bool = False) -> TensorDict:
+    """The planner's own executions of the (formula, map) pairs of ``demos`` rows, labelled at
+    every state they visit by the ``expert``: ``oracle`` (:func:`ltl_torchrl.data.oracle.
+    optimal_actions`, which sees the whole map) or ``belief`` (:func:`ltl_torchrl.data.belief.
+    belief_actions` over ``samples`` maps, which knows only the cells seen so far, and where the
+    robot stands if ``position``). Rows in the format of :func:`make_demos`, for DAgger (Ross
+    et al., 2011)."""
     gen = torch.Generator(device=net.device).manual_seed(seed)
     cache = TransitionCache()
     parts = []
@@ -303,8 +308,13 @@ def dagger_rows(net: CompositionalPlanner, demos: TensorDict, greedy: bool = Fal
                       grounded=True, generator=gen)
         part["action"] = W.pad_actions(out["actions"], horizon)
         part["length"] = torch.tensor([len(a) for a in out["actions"]], dtype=torch.int64)
-        part["optimal"], part["distance"] = optimal_actions(
-            formulas, layout, part["action"], part["length"], horizon, cache=cache)
+        if expert == "belief":
+            part["optimal"], part["distance"] = belief_actions(
+                formulas, layout, part["action"], part["length"], samples, seed + lo, cache,
+                horizon, position)
+        else:
+            part["optimal"], part["distance"] = optimal_actions(
+                formulas, layout, part["action"], part["length"], horizon, cache=cache)
         parts.append(part)
     net.train(was_training)
     return torch.cat(parts)

@@ -212,6 +212,21 @@ def test_dense_maps_still_obey_the_neighbour_rule():
     assert all(_placement_order_exists(g_) for g_ in grid.numpy())
 
 
+def test_neighbour_counts_and_window_cells_by_brute_force():
+    g = torch.Generator().manual_seed(3)
+    grid, agent, _ = W.sample_layout(50, g, torch.ones(50, 6, dtype=torch.bool))
+    occupied = grid.view(50, -1) > 0
+    counts, window = W.neighbour_counts(occupied.long()), W.window_cells(agent)
+    for i in range(50):
+        for r in range(7):
+            for c in range(7):
+                near = [(r + dr, c + dc) for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1))]
+                expect = sum(bool(grid[i, a, b]) for a, b in near if 0 <= a < 7 and 0 <= b < 7)
+                assert counts[i, r * 7 + c] == expect
+                inside = abs(r - agent[i, 0]) <= 2 and abs(c - agent[i, 1]) <= 2
+                assert window[i, r * 7 + c] == inside
+
+
 def test_sampling_is_a_function_of_the_generator():
     a = W.sample_layout(64, torch.Generator().manual_seed(5))
     b = W.sample_layout(64, torch.Generator().manual_seed(5))

@@ -62,6 +62,23 @@ def test_split_file_uses_its_demo_maps(checkpoint, tmp_path, capsys):
     assert "planner" in table and "random" in table and "oracle" in table
 
 
+def test_window_expert_column(checkpoint, tmp_path, capsys):
+    """``--window-expert`` adds the window-limited expert's rates: on F apple with the apple in
+    view it walks the oracle's path; the untrained planner does not."""
+    m1 = {"agent": [3, 3], "facing": "down", "objects": {"apple": [1, 3]}}
+    m2 = {"agent": [0, 0], "facing": "up", "objects": {"apple": [2, 2], "tree": [3, 3]}}
+    lines = [{"formula": "F apple", "class": "guarantee", "demos": [{"map": m1}, {"map": m2}]}]
+    split = write(tmp_path / "test.jsonl", "".join(json.dumps(x) + "\n" for x in lines))
+    argv = ["planner", "--checkpoint", str(checkpoint), "--split", str(split)]
+    assert main([*argv, "--window-expert", "4", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["window_expert_success_rate"] == 1.0
+    assert result["per_class"]["guarantee"]["window_expert"] == 1.0
+    assert main([*argv, "--window-expert", "4"]) == 0
+    assert "window expert" in capsys.readouterr().out
+    assert "window-expert" in _error(capsys, [*argv, "--window-expert", "-1"])
+
+
 def _error(capsys, argv):
     code = main(argv)
     err = capsys.readouterr().err.strip().splitlines()

@@ -147,6 +147,20 @@ def test_dagger_rounds_label_the_planners_executions_and_resume(tmp_path):
     ckpt = load_checkpoint(tmp_path / "tiny" / "checkpoint.pt", kind="planner")
     assert ckpt["progress"]["imitation_epoch"] == 3
     assert [v for _, v in _scalars(tmp_path, "tiny", "imitation/dagger_rows")] == [0, 12, 24]
+    assert [v for _, v in _scalars(tmp_path, "tiny", "imitation/rows")] == [16, 28, 40]
+
+
+def test_dagger_with_the_window_expert_and_without_the_demos(tmp_path):
+    """``dagger.expert=belief`` labels the executions with the window-limited expert (a label
+    wherever it has a continuation); ``dagger.demos=false`` trains on those rows only."""
+    run(tiny(tmp_path, **{"imitation.demos": 16, "imitation.batch_size": 8,
+                          "imitation.epochs": 1, "dagger.episodes": 12, "dagger.rounds": 1,
+                          "dagger.expert": "belief", "dagger.samples": 2, "dagger.demos": False,
+                          "train.total_frames": 0}))
+    rows = load_checkpoint(tmp_path / "tiny" / "dagger.pt", kind="planner_dagger")["rows"]
+    labelled = rows["distance"] > 0
+    assert labelled.any() and (rows["optimal"].any(-1) == labelled).all()
+    assert [v for _, v in _scalars(tmp_path, "tiny", "imitation/rows")] == [16, 12]
 
 
 def test_bad_configs_fail_before_training(tmp_path):
@@ -154,6 +168,8 @@ def test_bad_configs_fail_before_training(tmp_path):
         run(tiny(tmp_path, **{"imitation.epochs": -1}))
     with pytest.raises(ConfigError, match="dagger.rounds"):
         run(tiny(tmp_path, **{"dagger.rounds": 1, "dagger.episodes": 0}))
+    with pytest.raises(ConfigError, match="dagger.expert"):
+        run(tiny(tmp_path, **{"dagger.expert": "human"}))
     with pytest.raises(ConfigError, match="multiple of"):
         run(tiny(tmp_path, **{"collector.frames_per_batch": 15}))
     with pytest.raises(ConfigError, match="on-policy"):
