@@ -13,9 +13,9 @@ action (ties at random).
 
 It is a QMDP-style approximation of the best window-limited policy (it does not plan to look),
 used to measure how much the window costs and as a teacher whose choices depend only on what
-the student can see. Two simplifications of the exact posterior: an unnamed kind not seen so
-far is a little less likely to be on the map at all (it only changes obstacles), and the
-positions the windows allow are taken as equally likely.
+the student can see. Two simplifications of the exact posterior: unnamed kinds not seen so far
+are placed with the prior probability (the posterior one is a little lower; they only change
+obstacles), and the positions the windows allow are taken as equally likely.
 """
 
 from __future__ import annotations
@@ -112,7 +112,8 @@ def belief_votes(formulas: Sequence[Formula], grid: Tensor, agent: Tensor, facin
     cells. Each of its maps (:func:`consistent_layouts`, in a frame shifted by
     :func:`frame_shifts`: the robot does not know where it stands) votes for every action that
     begins a shortest continuation within the ``horizon - t`` steps left. Episodes that have
-    seen every kind their formula names need one map (the rest only moves unseen obstacles).
+    seen every kind their formula names need one map (the rest only moves unseen obstacles and
+    the frame).
     ``position=True``: the expert also knows where the robot stands (no frame shift).
     """
     n, t = actions.shape
@@ -185,8 +186,9 @@ def belief_rollout(formulas: Sequence[Formula | str], layouts: tuple[Tensor, Ten
     ``[n]`` bool (the SPEC §2 episode rule).
 
     ``memory=False`` measures what remembering the seen cells is worth: the maps then agree
-    only with the current window and the cells the robot has stood on or used (so that the
-    actions so far replay the same way). ``position=True``: it knows where the robot stands.
+    only with the current window and the cells the robot has stood on, used or bumped into
+    (so that the actions so far replay the same way); it still knows which rows and columns it
+    has stood on (:func:`frame_shifts`). ``position=True``: it knows where the robot stands.
     """
     parsed = [parse(f) if isinstance(f, str) else f for f in formulas]
     parsed = parsed if grounded else [ground(f) for f in parsed]
@@ -197,7 +199,7 @@ def belief_rollout(formulas: Sequence[Formula | str], layouts: tuple[Tensor, Ten
     world, obs = W.start(grid, agent, facing)
     g = product.step(product.initial(parsed), letter_codes(obs.propositions))
     seen = W.window_cells(agent)
-    path = torch.zeros(n, W.CELLS + 1, dtype=torch.bool)  # cells stood on or used (+ off-map)
+    path = torch.zeros(n, W.CELLS + 1, dtype=torch.bool)  # stood on, used, bumped (+ off-map)
     path.scatter_(1, W.flat_cell(agent)[:, None], True)
     taken = torch.zeros(n, 0, dtype=torch.int64)
     length = torch.zeros(n, dtype=torch.int64)
@@ -215,11 +217,13 @@ def belief_rollout(formulas: Sequence[Formula | str], layouts: tuple[Tensor, Ten
         action[rows] = (votes + noise).argmax(1)
         taken = torch.cat([taken, action[:, None]], 1)
         length += alive.long()
+        before = W.flat_cell(world.agent)
         world, obs = W.step(world, action)  # finished rows step too; their state is ignored
         g = torch.where(alive, product.step(g, letter_codes(obs.propositions)), g)
-        used = W.faced_cell(W.flat_cell(world.agent), world.facing).masked_fill(action != W.USE,
-                                                                               W.CELLS)
-        path.scatter_(1, torch.stack([W.flat_cell(world.agent), used], 1), True)
+        here = W.flat_cell(world.agent)
+        stayed = (action == W.USE) | (here == before)  # used, or bumped into the faced cell
+        touched = W.faced_cell(here, world.facing).masked_fill(~stayed, W.CELLS)
+        path.scatter_(1, torch.stack([here, touched], 1), True)
         now = W.window_cells(world.agent)
         seen = seen | now if memory else now | path[:, : W.CELLS]
         success |= alive & product.accepting[g]

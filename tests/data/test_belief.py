@@ -7,6 +7,7 @@ import random
 import pytest
 import torch
 
+from ltl_torchrl.data import belief
 from ltl_torchrl.data.belief import (
     belief_actions,
     belief_rollout,
@@ -134,7 +135,7 @@ def test_with_everything_seen_the_votes_are_the_oracles_advice():
     assert (depth == distance[:, 2].float()).all()
 
 
-def test_knowing_the_position_removes_the_frame_shift():
+def test_knowing_the_position_removes_the_frame_shift(monkeypatch):
     """In the middle of the map the robot cannot tell (3, 3) from (2, 2): its maps put it at
     any of those; with ``position=True`` only where it is."""
     f = ground(parse("F apple"))
@@ -142,10 +143,16 @@ def test_knowing_the_position_removes_the_frame_shift():
     grid, agent, facing = maps_to_layout([m])
     none = torch.zeros(1, 0, dtype=torch.long)
     seen = W.window_cells(agent)
+    shifts = []
+    real = belief.frame_shifts
+    monkeypatch.setattr(belief, "frame_shifts", lambda *a: shifts.append(real(*a)) or shifts[-1])
     known, _ = belief_votes([f], grid, agent, facing, none, seen, 64,
                             torch.Generator().manual_seed(0), position=True)
+    assert shifts == []  # the frame is never shifted
     unknown, _ = belief_votes([f], grid, agent, facing, none, seen, 64,
                               torch.Generator().manual_seed(0))
+    assert {tuple(x) for x in shifts[0].tolist()} == {(a, b) for a in (-1, 0, 1)
+                                                      for b in (-1, 0, 1)}
     up, down, left, right = (ACTIONS.index(a) for a in ("up", "down", "left", "right"))
     # at (3, 3) the unseen cells form a ring around the window: every move leads towards some
     # of them; shifted frames move the ring, so the votes differ
@@ -190,7 +197,7 @@ def test_rollout_episodes_end_at_first_acceptance_and_success_is_the_semantics(m
         _, distance = optimal_actions([formulas[i] for i in early],
                                       maps_to_layout([maps[i] for i in early]), padded, lengths)
         assert (distance[torch.arange(len(early)), lengths - 1] == 0).all()
-    assert success.float().mean() > 0.7  # a competent expert (95 % on the held-out sets)
+    assert success.float().mean() > 0.7  # a competent expert (92 % / 88 % on the held-out sets)
 
 
 def test_in_full_view_the_expert_follows_a_shortest_solution():

@@ -150,9 +150,15 @@ def test_dagger_rounds_label_the_planners_executions_and_resume(tmp_path):
     assert [v for _, v in _scalars(tmp_path, "tiny", "imitation/rows")] == [16, 28, 40]
 
 
-def test_dagger_with_the_window_expert_and_without_the_demos(tmp_path):
+def test_dagger_with_the_window_expert_and_without_the_demos(tmp_path, monkeypatch):
     """``dagger.expert=belief`` labels the executions with the window-limited expert (a label
     wherever it has a continuation); ``dagger.demos=false`` trains on those rows only."""
+    from ltl_torchrl.trainer import planner_utils
+
+    calls = []
+    real = planner_utils.belief_actions
+    monkeypatch.setattr(planner_utils, "belief_actions",
+                        lambda *a, **k: calls.append(a[4]) or real(*a, **k))
     run(tiny(tmp_path, **{"imitation.demos": 16, "imitation.batch_size": 8,
                           "imitation.epochs": 1, "dagger.episodes": 12, "dagger.rounds": 1,
                           "dagger.expert": "belief", "dagger.samples": 2, "dagger.demos": False,
@@ -161,6 +167,7 @@ def test_dagger_with_the_window_expert_and_without_the_demos(tmp_path):
     labelled = rows["distance"] > 0
     assert labelled.any() and (rows["optimal"].any(-1) == labelled).all()
     assert [v for _, v in _scalars(tmp_path, "tiny", "imitation/rows")] == [16, 12]
+    assert calls == [2]  # the window expert labelled them, with dagger.samples maps
 
 
 def test_bad_configs_fail_before_training(tmp_path):
