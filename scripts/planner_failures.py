@@ -31,11 +31,11 @@ import collections
 
 import torch
 
+from ltl_torchrl.data.belief import named_kinds
 from ltl_torchrl.data.oracle import N_ACTIONS, optimal_actions
 from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.maps import maps_to_layout
 from ltl_torchrl.eval.planner import items_from_split, load_checkpoint_planner
-from ltl_torchrl.ltl.symbols import BASE_ATOMS
 from ltl_torchrl.models import rollout
 
 
@@ -99,7 +99,7 @@ def main() -> None:
                   grounded=False)
     formulas = out["formulas"]
     grid, agent, facing = maps_to_layout([it.map for it in items])
-    named = torch.tensor([[a in f.atoms() for a in BASE_ATOMS] for f in formulas])
+    named = named_kinds(formulas)
     actions = W.pad_actions(out["actions"], W.HORIZON)
     lengths = torch.tensor([len(a) for a in out["actions"]])
     optimal, distance = optimal_actions(formulas, (grid, agent, facing), actions, lengths)

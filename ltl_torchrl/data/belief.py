@@ -32,13 +32,13 @@ from ltl_torchrl.data.oracle import (
     shortest_continuations,
 )
 from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.craft import CraftEnv
 from ltl_torchrl.ltl import BASE_ATOMS, Formula, ground, parse
 
 
 def named_kinds(formulas: Sequence[Formula]) -> Tensor:
     """Bool ``[n, 6]``: the object kinds each formula names (grounded or not)."""
-    return torch.tensor([[a in f.atoms() for a in BASE_ATOMS] for f in formulas],
-                        dtype=torch.bool).reshape(len(formulas), W.N_OBJECTS)
+    return CraftEnv.required_mask([[a for a in BASE_ATOMS if a in f.atoms()] for f in formulas])
 
 
 def consistent_layouts(grid: Tensor, seen: Tensor, required: Tensor, m: int,

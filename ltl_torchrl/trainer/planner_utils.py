@@ -35,15 +35,13 @@ from tensordict import NonTensorStack, TensorDict
 from torchrl.envs import Compose, InitTracker, TransformedEnv
 from tqdm import tqdm
 
-from ltl_torchrl.data.belief import belief_actions
+from ltl_torchrl.data.belief import belief_actions, named_kinds
 from ltl_torchrl.data.oracle import TransitionCache, optimal_actions, solve_batch
 from ltl_torchrl.envs import world as W
-from ltl_torchrl.envs.craft import CraftEnv
 from ltl_torchrl.envs.formula_tensors import FORMULA_KEY, FormulaTrees, tree_tensors
 from ltl_torchrl.envs.maps import Map, layout_to_maps, maps_to_layout
 from ltl_torchrl.envs.task import CraftTaskEnv
 from ltl_torchrl.ltl import CLASSES, Formula, ground, parse, sample_formula, sample_general
-from ltl_torchrl.ltl.symbols import BASE_ATOMS
 from ltl_torchrl.models.planner import (
     CompositionalPlanner,
     PlannerActorCritic,
@@ -225,9 +223,7 @@ def draw_feasible_maps(
     if not formulas:
         return out
     grounded = [ground(f) for f in formulas]
-    required = CraftEnv.required_mask(
-        [[a for a in BASE_ATOMS if a in f.atoms()] for f in formulas]
-    )
+    required = named_kinds(formulas)
     rows = torch.arange(len(formulas)).repeat_interleave(candidates)
     layout = W.sample_layout(len(rows), generator, required[rows])
     sols = solve_batch([grounded[i] for i in rows.tolist()], layout, generator, horizon)
