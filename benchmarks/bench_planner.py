@@ -3,9 +3,11 @@
 Both runs do the same work: every formula is stepped ``--steps`` times (inference, no grad), the
 tree schedule rebuilt each step as in a collector. Rates are formula-steps per second, measured in
 one process on one thread, best of ``--rounds`` alternating rounds. A last line times the
-training-style sequence mode (``[batch, steps]``, forward and backward).
+training-style sequence mode (``[batch, steps]``, forward and backward). ``--memory H`` times a
+planner that also reads the memory of seen cells (``memory_hidden=H``).
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_planner.py [--batch 256] [--steps 20]
+        [--memory 64]
 """
 
 from __future__ import annotations
@@ -43,15 +45,17 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rounds", type=int, default=3, help="alternating timing rounds")
+    ap.add_argument("--memory", type=int, default=0, help="memory_hidden (0: no memory input)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     torch.manual_seed(args.seed)
     rng = random.Random(args.seed)
     forms = [ground(sample_mixed(rng)[1]) for _ in range(args.batch)]
     m = max(f.size for f in forms)
-    net = CompositionalPlanner()
-    _, ob = world.sample(args.batch, torch.Generator().manual_seed(args.seed))
-    obs = flatten_observation(ob.window, ob.inventory, ob.facing)
+    net = CompositionalPlanner(memory_hidden=args.memory)
+    w, ob = world.sample(args.batch, torch.Generator().manual_seed(args.seed))
+    memory = world.recall(w.grid, w.agent, world.see(w.agent)) if args.memory else None
+    obs = flatten_observation(ob.window, ob.inventory, ob.facing, memory)
 
     def batches(groups):
         out = []
@@ -91,7 +95,8 @@ def main() -> None:
     work = args.batch * args.steps
     sizes = [f.size for f in forms]
     print(f"formulas: {args.batch} grounded sample_mixed, nodes {min(sizes)}..{max(sizes)} "
-          f"(mean {sum(sizes) / len(sizes):.1f}), padded to M={m}; {args.steps} steps each")
+          f"(mean {sum(sizes) / len(sizes):.1f}), padded to M={m}; {args.steps} steps each; "
+          f"memory_hidden {args.memory}")
     print(f"batched  (batch {args.batch}): {work / t_batched:10.0f} formula-steps/s "
           f"({1e3 * t_batched / args.steps:.2f} ms per batch step)")
     print(f"one by one (batch 1):  {work / t_single:10.0f} formula-steps/s "

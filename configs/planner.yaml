@@ -33,6 +33,7 @@ model:
   rnn_hidden: 64
   out_state: 32
   detach_state: false
+  memory_hidden: 0  # > 0: also read the memory of the cells seen so far (beyond SPEC §4; docs/planner.md)
 
 collector:
   kind: single

@@ -39,6 +39,9 @@ class CraftEnv(EnvBase):
             samples are cast before use); ``False`` (default) for ``Categorical(5)``, an
             ``int64 [*B]`` action index into ``ACTIONS = (down, up, left, right, use)``.
         seed (int, optional): seed of the map sampler (``torch.Generator``).
+        memory (bool, optional): also observe ``memory``, every cell seen since the reset,
+            centred on the robot (:func:`~ltl_torchrl.envs.world.recall`), and carry the
+            ``seen`` cells as state. Default ``False`` (SPEC §2's observation).
 
     TensorDict keys (``B`` the batch shape):
 
@@ -51,6 +54,11 @@ class CraftEnv(EnvBase):
     ``inventory``                     ``[*B, 3]`` float32         count held per item
     ``facing``                        ``[*B, 4]`` float32         one-hot, ``FACINGS`` order
     ``propositions``                  ``[*B, 12]`` bool           ``PROPOSITIONS`` order
+    ``memory`` (``memory=True``)      ``[*B, 8, 13, 13]`` float   the window's channels for every
+                                                                  cell seen so far, robot at
+                                                                  (6, 6); zeros where never seen
+    ``seen`` (``memory=True``)        ``[*B, 11, 11]`` bool       cells of the map and its 2-cell
+                                                                  off-map ring seen so far
     ``("world", "grid")``             ``[*B, 7, 7]`` int64        object ids (0 empty)
     ``("world", "agent")``            ``[*B, 2]`` int64           robot (row, col)
     ``("world", "facing")``           ``[*B]`` int64              index into ``FACINGS``
@@ -110,6 +118,7 @@ class CraftEnv(EnvBase):
         place_prob: float = W.PLACE_PROB,
         one_hot_actions: bool = False,
         seed: int | None = None,
+        memory: bool = False,
     ):
         if isinstance(batch_size, int):
             batch_size = (batch_size,)
@@ -117,6 +126,7 @@ class CraftEnv(EnvBase):
         self.horizon = horizon
         self.place_prob = place_prob
         self.one_hot_actions = one_hot_actions
+        self.memory = memory
         self._world_device = torch.device("cpu") if self.device is None else self.device
         self._make_specs()
         if seed is None:
@@ -155,6 +165,14 @@ class CraftEnv(EnvBase):
             device=d,
         )
         self.state_spec = Composite(world=self._world_spec(), shape=B, device=d)
+        if self.memory:
+            mem = (W.N_CHANNELS, W.MEMORY, W.MEMORY)
+            self.full_observation_spec["memory"] = Bounded(
+                0.0, 1.0, shape=(*B, *mem), dtype=torch.float32, device=d
+            )
+            seen = Binary(shape=(*B, W.FRAME, W.FRAME), dtype=torch.bool, device=d)
+            self.full_observation_spec["seen"] = seen
+            self.state_spec["seen"] = seen.clone()
         if self.one_hot_actions:
             self.action_spec = OneHot(len(ACTIONS), shape=(*B, len(ACTIONS)), device=d)
         else:
@@ -205,6 +223,16 @@ class CraftEnv(EnvBase):
             "done": (terminated | truncated)[:, None],
         }
 
+    def _memory_entries(self, world: W.World, td: TensorDictBase | None = None
+                        ) -> dict[str, torch.Tensor]:
+        """``seen``/``memory`` rows after ``world`` (seen so far: ``td["seen"]``, or nothing
+        after a reset); none without ``memory``."""
+        if not self.memory:
+            return {}
+        seen = None if td is None else _rows(td.get("seen"), td.batch_size.numel(), td.batch_dims)
+        seen = W.see(world.agent, seen)
+        return {"seen": seen, "memory": W.recall(world.grid, world.agent, seen)}
+
     @staticmethod
     def _set_not_done(td: TensorDict) -> TensorDict:
         """Reset outputs: every done flag False."""
@@ -226,6 +254,7 @@ class CraftEnv(EnvBase):
         truncated = world.steps >= self.horizon
         reward = torch.zeros(truncated.shape, device=truncated.device)
         done = self._step_entries(reward, torch.zeros_like(truncated), truncated)
+        done.update(self._memory_entries(world, tensordict))
         return self._to_tensordict(world, obs, tensordict.batch_size, done)
 
     def _reset(
@@ -239,7 +268,8 @@ class CraftEnv(EnvBase):
     ) -> TensorDictBase:
         batch, rows = self._reset_rows(tensordict, maps)
         world, obs = self._start_rows(tensordict, batch, rows, set_state, maps, required)
-        return self._set_not_done(self._merge_rows(tensordict, batch, rows, world, obs))
+        out = self._merge_rows(tensordict, batch, rows, world, obs, self._memory_entries(world))
+        return self._set_not_done(out)
 
     def _set_seed(self, seed: int | None) -> None:
         self._generator = torch.Generator(device=self._world_device)

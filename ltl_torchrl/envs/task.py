@@ -258,6 +258,7 @@ class CraftTaskEnv(CraftEnv):
         done = success | failure
         entries = self._step_entries(reward, done, timeout & failure)
         entries.update(formula_id=formula_id, dfa_state=state)
+        entries.update(self._memory_entries(world, tensordict))
         if self.shaping:
             before = self.potential(prev_state, prev_world)
             after = torch.where(done, 0.0, self.potential(state, world))
@@ -308,7 +309,7 @@ class CraftTaskEnv(CraftEnv):
         else:
             world, obs, formula_id, state = self._sample_starts(formula_id, draw)
 
-        extra = {"formula_id": formula_id, "dfa_state": state}
+        extra = {"formula_id": formula_id, "dfa_state": state, **self._memory_entries(world)}
         if self.shaping:
             extra["task_reward"] = torch.zeros(state.shape[0], 1, device=state.device)
         out = self._merge_rows(tensordict, batch, rows, world, obs, extra)

@@ -42,6 +42,9 @@ from ltl_torchrl.ltl.symbols import ACTIONS, BASE_ATOMS, FACINGS, ITEMS, LANDMAR
 SIZE = 7  # the map is SIZE x SIZE
 CELLS = SIZE * SIZE
 VIEW = 5  # side of the egocentric window
+PAD = VIEW // 2  # off-map rows/columns a window can show beyond each edge
+FRAME = SIZE + 2 * PAD  # 11: side of the padded frame, every cell some window can show
+MEMORY = 2 * SIZE - 1  # 13: side of the egocentric memory, the whole map from any cell
 HORIZON = 20  # steps per episode
 PLACE_PROB = 0.3  # probability of placing an object the command does not name
 MAX_OCCUPIED_NEIGHBOURS = 2  # a cell may receive an object only if <= 2 4-neighbours occupied
@@ -91,6 +94,10 @@ class _Tables(NamedTuple):
     distance: Tensor  # [CELLS * (CELLS + 2)] flat: Manhattan distance cell -> position
     adjacent: Tensor  # [CELLS * (CELLS + 2)] flat bool: position is one of the 8 around cell
     window: Tensor  # [CELLS, 25] the window's cells around each cell, CELLS where off-map
+    frame_window: Tensor  # [CELLS, 25] the same cells as padded-frame indices
+    frame_cells: Tensor  # [FRAME * FRAME] flat cell of each padded-frame cell, CELLS off-map
+    memory: Tensor  # [CELLS, MEMORY ** 2] padded-frame index of each memory cell around a cell,
+    #                 FRAME * FRAME outside the frame
     cell_ids: Tensor  # [CELLS] = 0..48
     facing_one_hot: Tensor  # [4, 4] float
     one: Tensor  # [1, 1, 1] float 1 (scatter with an expanded source beats a scalar value)
@@ -117,6 +124,15 @@ def _tables(device: torch.device) -> _Tables:
         half = VIEW // 2
         span = range(-half, half + 1)
         offsets = torch.tensor([(dr, dc) for dr in span for dc in span])  # [25, 2]
+        reach = range(-(SIZE - 1), SIZE)
+        ego = torch.tensor([(dr, dc) for dr in reach for dc in reach])  # [MEMORY ** 2, 2]
+        frame_r = torch.arange(FRAME).repeat_interleave(FRAME) - PAD  # map row of frame cells
+        frame_c = torch.arange(FRAME).repeat(FRAME) - PAD
+
+        def framed(r: Tensor, c: Tensor) -> Tensor:
+            inside = (r >= -PAD) & (r < SIZE + PAD) & (c >= -PAD) & (c < SIZE + PAD)
+            return torch.where(inside, (r + PAD) * FRAME + c + PAD, FRAME * FRAME)
+
         dr = (rows[:, None] - rows).abs()  # [CELLS, CELLS]
         dc = (cols[:, None] - cols).abs()
         distance = torch.full((CELLS, CELLS + 2), ABSENT_DISTANCE)
@@ -129,6 +145,9 @@ def _tables(device: torch.device) -> _Tables:
             distance=distance.view(-1),
             adjacent=adjacent.view(-1),
             window=flat(rows[:, None] + offsets[:, 0], cols[:, None] + offsets[:, 1]),
+            frame_window=framed(rows[:, None] + offsets[:, 0], cols[:, None] + offsets[:, 1]),
+            frame_cells=flat(frame_r, frame_c),
+            memory=framed(rows[:, None] + ego[:, 0], cols[:, None] + ego[:, 1]),
             cell_ids=torch.arange(CELLS),
             facing_one_hot=torch.eye(len(FACINGS)),
             one=torch.ones(1, 1, 1),
@@ -246,6 +265,36 @@ def neighbour_counts(occupied: Tensor) -> Tensor:
     neighbours = _tables(occupied.device).neighbour.view(CELLS, len(FACINGS))
     padded = torch.cat([occupied, torch.zeros_like(occupied[:, :1])], 1)  # off-map: empty
     return padded[:, neighbours].sum(-1)
+
+
+def see(agent: Tensor, seen: Tensor | None = None) -> Tensor:
+    """Bool ``[n, FRAME, FRAME]``: the padded-frame cells shown so far (``seen``, ``None`` at the
+    start) plus the window of a robot at ``agent [n, 2]``."""
+    n = len(agent)
+    t = _tables(agent.device)
+    if seen is None:
+        seen = torch.zeros(n, FRAME, FRAME, dtype=torch.bool, device=agent.device)
+    shown = t.frame_window.index_select(0, flat_cell(agent))
+    return seen.reshape(n, FRAME * FRAME).scatter(1, shown, True).view(n, FRAME, FRAME)
+
+
+def recall(grid: Tensor, agent: Tensor, seen: Tensor) -> Tensor:
+    """Float ``[n, 8, MEMORY, MEMORY]``: the robot's memory of the map, centred on it.
+
+    Every cell shown so far (:func:`see`) gets the window's one-hot channel of its content, cells
+    never seen are all zeros. The content is the current one: the grid only changes in the
+    faced cell, which is always in view, so this is also the content last seen.
+    """
+    n = len(agent)
+    t = _tables(agent.device)
+    unknown = N_CHANNELS  # an extra channel, dropped: unseen or outside the frame
+    frame = with_off_map(grid).gather(1, t.frame_cells.expand(n, -1))  # [n, FRAME ** 2]
+    frame = frame.masked_fill(~seen.reshape(n, FRAME * FRAME), unknown)
+    frame = torch.cat([frame, frame.new_full((n, 1), unknown)], 1)
+    ids = frame.gather(1, t.memory.index_select(0, flat_cell(agent)))  # [n, MEMORY ** 2]
+    memory = torch.zeros(n, N_CHANNELS + 1, MEMORY * MEMORY, device=agent.device)
+    memory.scatter_(1, ids[:, None, :], t.one.expand(n, 1, MEMORY * MEMORY))
+    return memory[:, :N_CHANNELS].view(n, N_CHANNELS, MEMORY, MEMORY)
 
 
 def observe(world: World) -> Observation:

@@ -50,7 +50,8 @@ class PlannerImitation(LossModule):
         t_len = int(td["length"].max())
         actions = td["action"][:, :t_len]
         optimal, distance = td["optimal"][:, :t_len], td["distance"][:, :t_len]
-        obs = replay_observations(td["grid"], td["agent"], td["facing"], actions)
+        obs = replay_observations(td["grid"], td["agent"], td["facing"], actions,
+                                  memory=self.net.uses_memory)
         emb = teacher_forced(self.net, obs, td[FORMULA_KEY])
         logp = torch.log_softmax(self.net.actor(emb), -1)
         value = self.net.critic(emb.detach())  # the critic fits on the policy's features

@@ -35,7 +35,8 @@ Select with :class:`torchrl.modules.set_recurrent_mode` or ``default_recurrent_m
 
 TensorDict keys (see also ``docs/design.md``):
 
-- read: ``window [*, 8, 5, 5]``, ``inventory [*, 3]``, ``facing [*, 4]``, the ``("formula", ...)``
+- read: ``window [*, 8, 5, 5]``, ``inventory [*, 3]``, ``facing [*, 4]`` (and ``memory
+  [*, 8, 13, 13]`` when ``memory_hidden > 0``), the ``("formula", ...)``
   entries, ``is_init [*, 1]``, and the recurrent state ``planner_hidden [*, M, G]`` and
   ``planner_out [*, M, S]`` (zeros where ``is_init``; absent means zeros);
 - written: ``planner_embedding [*, G]``, ``("next", "planner_hidden")`` and
@@ -77,6 +78,8 @@ from ltl_torchrl.envs.formula_tensors import ARITY, FORMULA_KEY, NODE_VOCAB
 __all__ = [
     "EMBED_KEY",
     "HIDDEN_KEY",
+    "MEMORY_DIM",
+    "MEMORY_KEY",
     "OBS_DIM",
     "OBS_KEYS",
     "OUT_KEY",
@@ -92,17 +95,22 @@ __all__ = [
 
 OBS_KEYS = ("window", "inventory", "facing")
 OBS_DIM = 8 * 5 * 5 + 3 + 4
+MEMORY_KEY = "memory"
+MEMORY_DIM = 8 * 13 * 13  # CraftEnv(memory=True)'s egocentric memory of the cells seen
 HIDDEN_KEY = "planner_hidden"
 OUT_KEY = "planner_out"
 EMBED_KEY = "planner_embedding"
 _TREE_FIELDS = ("op", "children", "parent", "height", "num_nodes")
 
 
-def flatten_observation(window: Tensor, inventory: Tensor, facing: Tensor) -> Tensor:
-    """``[*, 8, 5, 5] + [*, 3] + [*, 4] -> [*, 207]`` float (the planner's observation)."""
-    return torch.cat(
-        [window.flatten(-3).float(), inventory.float(), facing.float()], dim=-1
-    )
+def flatten_observation(window: Tensor, inventory: Tensor, facing: Tensor,
+                        memory: Tensor | None = None) -> Tensor:
+    """``[*, 8, 5, 5] + [*, 3] + [*, 4] -> [*, 207]`` float (the planner's observation), then
+    the ``memory [*, 8, 13, 13]`` if given (``[*, 207 + 1352]``)."""
+    parts = [window.flatten(-3).float(), inventory.float(), facing.float()]
+    if memory is not None:
+        parts.append(memory.flatten(-3).float())
+    return torch.cat(parts, dim=-1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -111,9 +119,13 @@ class PlannerConfig:
 
     ``detach_state`` cuts gradients through the recurrent state between steps (the released
     code detaches the GRU hidden state); off by default: full back-propagation through time.
+    ``memory_hidden > 0`` adds an input beyond SPEC §4: the memory of the cells seen so far
+    (``CraftEnv(memory=True)``), encoded once per row by a shared ``Linear(1352, memory_hidden)``
+    and ReLU and read by every module beside the observation; 0 (default): SPEC §4's input.
     """
 
     obs_dim: int = OBS_DIM
+    memory_hidden: int = 0
     obs_hidden: int = 64
     rnn_hidden: int = 64
     out_state: int = 32
@@ -270,7 +282,11 @@ class CompositionalPlanner(nn.Module):
         def p(*shape: int) -> nn.Parameter:
             return nn.Parameter(torch.empty(*shape, device=device))
 
-        self.obs_weight, self.obs_bias = p(k, ho, d), p(k, ho)
+        self.memory_encoder = (
+            nn.Linear(MEMORY_DIM, config.memory_hidden, device=device)
+            if config.memory_hidden else None
+        )
+        self.obs_weight, self.obs_bias = p(k, ho, d + config.memory_hidden), p(k, ho)
         self.gru_w_obs, self.gru_w_parent, self.gru_w_child = p(k, 3 * g, ho), p(k, 3 * g, s), \
             p(k_op, 3 * g, s)
         self.gru_b_ih, self.gru_w_hh, self.gru_b_hh = p(k, 3 * g), p(k, 3 * g, g), p(k, 3 * g)
@@ -287,7 +303,7 @@ class CompositionalPlanner(nn.Module):
         s, g = c.out_state, c.rnn_hidden
         dev = self.obs_weight.device
         for k, a in enumerate(self.arity):
-            lin = nn.Linear(c.obs_dim, c.obs_hidden, device=dev)
+            lin = nn.Linear(c.obs_dim + c.memory_hidden, c.obs_hidden, device=dev)
             self.obs_weight[k].copy_(lin.weight)
             self.obs_bias[k].copy_(lin.bias)
             w_ih = torch.empty(3 * g, c.obs_hidden + s * (2 if a else 1), device=dev)
@@ -310,6 +326,8 @@ class CompositionalPlanner(nn.Module):
         nn.init.orthogonal_(self.actor.weight, gain=0.01)
         self.actor.bias.zero_()
         self.critic.reset_parameters()
+        if self.memory_encoder is not None:
+            self.memory_encoder.reset_parameters()
 
     def get_extra_state(self) -> dict[str, Any]:
         return {"planner_config": self.config.to_dict()}
@@ -348,6 +366,30 @@ class CompositionalPlanner(nn.Module):
     def device(self) -> torch.device:
         return self.obs_weight.device
 
+    @property
+    def uses_memory(self) -> bool:
+        """Whether the planner reads the memory observation (``memory_hidden > 0``)."""
+        return self.memory_encoder is not None
+
+    @property
+    def input_dim(self) -> int:
+        """Features of the flattened observation it reads: 207, or 207 + 1352 with memory."""
+        return self.config.obs_dim + (MEMORY_DIM if self.uses_memory else 0)
+
+    def features(self, obs: Tensor) -> Tensor:
+        """What the per-type encoders read: ``obs [N, D]`` itself, or its first ``obs_dim``
+        features beside the encoded memory (one matmul for all rows)."""
+        if obs.shape[-1] != self.input_dim:
+            memory = "with" if self.uses_memory else "without"
+            raise ValueError(
+                f"this planner ({memory} memory) reads {self.input_dim} observation features, "
+                f"got {obs.shape[-1]}: build the env with memory={self.uses_memory}"
+            )
+        if not self.uses_memory:
+            return obs
+        d = self.config.obs_dim
+        return torch.cat([obs[:, :d], torch.relu(self.memory_encoder(obs[:, d:]))], -1)
+
     def per_type(self) -> _PerType:
         """The stacked parameters split by type (``unbind``), for one or more steps.
 
@@ -363,6 +405,7 @@ class CompositionalPlanner(nn.Module):
         per distinct (type, row) pair, one matmul pair per node type.
         """
         w = w or self.per_type()
+        obs = self.features(obs)
         parts = []
         for k, lo, hi in sched.pair_groups:
             rows = obs.index_select(0, sched.pair_row[lo:hi])
@@ -535,8 +578,9 @@ class PlannerTrunk(TensorDictModuleBase):
         self.net = net
         self.max_nodes = max_nodes
         self._recurrent_mode = default_recurrent_mode
-        self.in_keys = [*OBS_KEYS, *((FORMULA_KEY, f) for f in _TREE_FIELDS), HIDDEN_KEY,
-                        OUT_KEY, "is_init"]
+        memory = [MEMORY_KEY] if net.uses_memory else []
+        self.in_keys = [*OBS_KEYS, *memory, *((FORMULA_KEY, f) for f in _TREE_FIELDS),
+                        HIDDEN_KEY, OUT_KEY, "is_init"]
         self.out_keys = [EMBED_KEY, ("next", HIDDEN_KEY), ("next", OUT_KEY)]
 
     @property
@@ -571,7 +615,8 @@ class PlannerTrunk(TensorDictModuleBase):
             x = td.get(key, None)
             return None if x is None else x.reshape(*shape, *x.shape[nb:])
 
-        obs = flatten_observation(*(get(k) for k in OBS_KEYS))
+        obs = flatten_observation(*(get(k) for k in OBS_KEYS),
+                                  get(MEMORY_KEY) if self.net.uses_memory else None)
         tree = {f: get((FORMULA_KEY, f)) for f in _TREE_FIELDS}
         hidden, out, is_init = get(HIDDEN_KEY), get(OUT_KEY), get("is_init")
         if hidden is not None and is_init is None:

@@ -34,6 +34,8 @@ from ltl_torchrl.ltl import DFA, Formula, ground, parse
 from ltl_torchrl.ltl.symbols import CLOSER, PROPOSITIONS
 from ltl_torchrl.models.planner import (
     _TREE_FIELDS,
+    MEMORY_KEY,
+    OBS_KEYS,
     CompositionalPlanner,
     flatten_observation,
 )
@@ -78,15 +80,20 @@ def _trees(net: CompositionalPlanner, formulas: list[Formula], max_nodes: int | 
     return {k: td[k] for k in _TREE_FIELDS}
 
 
-def replay_observations(grid: Tensor, agent: Tensor, facing: Tensor, actions: Tensor) -> Tensor:
+def replay_observations(grid: Tensor, agent: Tensor, facing: Tensor, actions: Tensor,
+                        memory: bool = False) -> Tensor:
     """The planner's observations ``[N, T, D]`` before each of the actions ``[N, T]``, replayed
-    in the world from the layouts ``(grid [N, 7, 7], agent [N, 2], facing [N])``."""
+    in the world from the layouts ``(grid [N, 7, 7], agent [N, 2], facing [N])``; with
+    ``memory``, each followed by the memory of the cells seen so far (as ``CraftEnv``'s)."""
     world, obs = W.start(grid, agent, facing)
+    seen = W.see(world.agent) if memory else None
     seq = []
     for t in range(actions.shape[1]):
-        seq.append(flatten_observation(obs.window, obs.inventory, obs.facing))
+        recalled = W.recall(world.grid, world.agent, seen) if memory else None
+        seq.append(flatten_observation(obs.window, obs.inventory, obs.facing, recalled))
         if t + 1 < actions.shape[1]:
             world, obs = W.step(world, actions[:, t])
+            seen = W.see(world.agent, seen) if memory else None
     return torch.stack(seq, 1)
 
 
@@ -129,7 +136,7 @@ def score(planner: nn.Module, formulas: Sequence[Formula | str],
         return [torch.zeros(k, device=net.device) for k in lengths]
     dev = net.device
     padded = W.pad_actions(actions, device=dev)  # steps past a demo's end take action 0; ignored
-    obs = replay_observations(*_layout(maps, dev), padded)
+    obs = replay_observations(*_layout(maps, dev), padded, memory=net.uses_memory)
     tree = _trees(net, planner_formulas(formulas, grounded), max_nodes)
     with torch.set_grad_enabled(grad):
         logp = torch.log_softmax(net.actor(teacher_forced(net, obs, tree)), -1)
@@ -168,7 +175,7 @@ def rollout(planner: nn.Module, formulas: Sequence[Formula | str],
     dev = net.device
     forms = planner_formulas(formulas, grounded)
     n = len(forms)
-    env = CraftTaskEnv(ground=False, horizon=horizon, device=dev, seed=0)
+    env = CraftTaskEnv(ground=False, horizon=horizon, device=dev, seed=0, memory=net.uses_memory)
     td = env.reset(maps=[m if isinstance(m, Map) else Map.from_json(m) for m in maps],
                    formulas=forms)
     # the env decides at step 1 at the earliest; step 0 is read here, from the same DFAs
@@ -188,7 +195,8 @@ def rollout(planner: nn.Module, formulas: Sequence[Formula | str],
         for _ in range(horizon):
             if not bool(active.any()):
                 break
-            obs = flatten_observation(*(td[k] for k in ("window", "inventory", "facing")))
+            obs = flatten_observation(*(td[k] for k in OBS_KEYS),
+                                      td[MEMORY_KEY] if net.uses_memory else None)
             emb, hidden, out = net.step(obs, sched, hidden, out)
             logp = torch.log_softmax(net.actor(emb), -1)  # [N, A]
             if greedy:

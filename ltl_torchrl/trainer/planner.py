@@ -72,16 +72,18 @@ DEMOS_FORMAT = 2  # demos.pt layout: 2 = with the optimal/distance labels and fo
 # ------------------------------------------------------------------------------ config
 @dataclass
 class ModelConfig:
-    """The ``model`` group: the planner's sizes (SPEC §4 defaults: 64 / 64 / 32)."""
+    """The ``model`` group: the planner's sizes (SPEC §4 defaults: 64 / 64 / 32; memory off)."""
 
     obs_hidden: int = 64
     rnn_hidden: int = 64
     out_state: int = 32
     detach_state: bool = False
+    memory_hidden: int = 0
 
     def planner(self) -> PlannerConfig:
         return PlannerConfig(obs_hidden=self.obs_hidden, rnn_hidden=self.rnn_hidden,
-                             out_state=self.out_state, detach_state=self.detach_state)
+                             out_state=self.out_state, detach_state=self.detach_state,
+                             memory_hidden=self.memory_hidden)
 
 
 @dataclass
@@ -213,6 +215,9 @@ def check_config(cfg: Config) -> None:
                           f"and dagger.samples >= 1 (got {cfg.dagger.samples})")
     if cfg.loss.kind not in ("a2c", "ppo"):
         raise ConfigError(f"loss.kind must be 'a2c' or 'ppo', got {cfg.loss.kind!r}")
+    if cfg.model.memory_hidden < 0:
+        raise ConfigError(f"model.memory_hidden must be >= 0 (0: no memory input), got "
+                          f"{cfg.model.memory_hidden}")
 
 
 def imitation_epochs(cfg: Config) -> int:

@@ -174,6 +174,7 @@ def make_env(cfg: EnvConfig, planner: PlannerConfig, seed: int | None = None) ->
         shaping_gamma=0.9 if cfg.shaping_gamma is None else cfg.shaping_gamma,
         shaping_world=cfg.shaping_world,
         shaping_form=cfg.shaping_form,
+        memory=planner.memory_hidden > 0,
     )
     primer = PlannerTrunk(CompositionalPlanner(planner), cfg.max_nodes).make_tensordict_primer()
     return TransformedEnv(base, Compose(InitTracker(), FormulaTrees(cfg.max_nodes), primer))

@@ -22,6 +22,18 @@ class ReferenceWorld:
         self.distance = self._distances()
         # true at step 0 for the kinds present (docs/design.md)
         self.closer = {x: self.distance[x] < 2 * SIZE for x in BASE_ATOMS}
+        self.seen: dict[tuple[int, int], int] = {}  # cell -> window channel when last in view
+        self._look()
+
+    def _look(self) -> None:
+        for i, row in enumerate(self.window()):
+            for j, channel in enumerate(row):
+                self.seen[(self.agent[0] - 2 + i, self.agent[1] - 2 + j)] = channel
+
+    def memory(self) -> list:
+        """``[13][13]`` channel last seen at each cell around the robot (-1: never seen)."""
+        return [[self.seen.get((self.agent[0] + i, self.agent[1] + j), -1)
+                 for j in range(-SIZE + 1, SIZE)] for i in range(-SIZE + 1, SIZE)]
 
     @staticmethod
     def inside(cell) -> bool:
@@ -61,6 +73,7 @@ class ReferenceWorld:
             if self.inside(target) and target not in self.objects:
                 self.agent = target
         self.t += 1
+        self._look()
         distance = self._distances()
         inventory_changed = self.inventory != inventory_before
         faced_obj = self.objects.get(self.faced())

@@ -16,7 +16,8 @@ from ltl_torchrl.ltl.symbols import ACTIONS
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{}, {"batch_size": [4]}, {"batch_size": [2, 3]}, {"batch_size": [3], "one_hot_actions": True}],
+    [{}, {"batch_size": [4]}, {"batch_size": [2, 3]}, {"batch_size": [3], "one_hot_actions": True},
+     {"batch_size": [2, 3], "memory": True}],
 )
 def test_check_env_specs(kwargs):
     check_env_specs(CraftEnv(seed=0, **kwargs))
@@ -236,3 +237,30 @@ def test_collector_with_auto_resets():
     steps = data["world", "steps"]
     assert (steps[:, 20] == 0).all() and (steps[:, 40] == 0).all()  # restarted at the horizon
     assert (data["next", "world", "steps"] == steps + 1).all()
+
+
+def test_memory_is_kept_across_steps_and_cleared_by_resets_of_its_row():
+    """``memory=True``: the cells seen only grow within an episode (a collector carries them
+    through ``step_mdp``), the window is the memory's centre, and a reset row starts again from
+    its first window while the other rows keep theirs."""
+    from torchrl.collectors import Collector
+
+    env = CraftEnv(batch_size=[4], horizon=6, seed=0, memory=True)
+    collector = Collector(env, None, frames_per_batch=4 * 10, total_frames=4 * 10)
+    data = next(iter(collector))
+    collector.shutdown()
+    seen = data["seen"].sum((-1, -2))  # [4, 10]
+    fresh = data["world", "steps"] == 0
+    assert (seen[fresh] == 25).all()  # one window after a reset
+    grows = seen[:, 1:] >= seen[:, :-1]
+    assert grows[~fresh[:, 1:]].all() and (seen[:, 5] > 25).any()
+    assert torch.equal(data["memory"][..., 4:9, 4:9], data["window"])
+    assert ((data["memory"].sum(2) > 0).sum((-1, -2)) == seen).all()  # one channel per seen cell
+    td = env.reset()
+    for _ in range(4):
+        td["action"] = torch.tensor([0, 2, 1, 3])
+        td = env.step(td)["next"]
+    td["_reset"] = torch.tensor([[True], [False], [False], [False]])
+    out = env.reset(td, set_state=False)
+    assert torch.equal(out["seen"][1:], td["seen"][1:])
+    assert torch.equal(out["seen"][0], W.see(out["world", "agent"][:1])[0])

@@ -256,14 +256,16 @@ def _check_lockstep(n: int, steps: int, place_prob: float, seed: int, through_en
     layout = W.sample_layout(n, g, place_prob=place_prob)
     maps = layout_to_maps(*layout)
     refs = [ReferenceWorld(m.objects, m.agent, m.facing) for m in maps]
+    keys = ("window", "inventory", "facing", "propositions", "memory")
     if through_env:
-        env = CraftEnv(horizon=10**6)
+        env = CraftEnv(horizon=10**6, memory=True)
         td = env.reset(maps=maps)
-        obs = {k: td[k] for k in ("window", "inventory", "facing", "propositions")}
+        obs = {k: td[k] for k in keys}
         world = env.world_from_tensordict(td)
     else:
         world, o = W.start(*layout)
-        obs = o._asdict()
+        seen = W.see(world.agent)
+        obs = {**o._asdict(), "memory": W.recall(world.grid, world.agent, seen)}
     # actions biased towards `use` so that many items get picked
     probs = torch.tensor([0.19, 0.19, 0.19, 0.19, 0.24])
     for t in range(steps + 1):
@@ -277,6 +279,10 @@ def _check_lockstep(n: int, steps: int, place_prob: float, seed: int, through_en
         assert world.agent.tolist() == [list(r.agent) for r in refs]
         assert world.grid.tolist() == [r.grid() for r in refs]
         assert world.steps.tolist() == [t] * n
+        memory = obs["memory"]  # the window's one-hot where seen, zeros elsewhere
+        assert (memory.sum(1) <= 1).all()
+        channel = torch.where(memory.sum(1) > 0, memory.argmax(1), -1)
+        assert channel.tolist() == [r.memory() for r in refs], t
         if t == steps:
             break
         action = torch.multinomial(probs, n, replacement=True, generator=g)
@@ -285,11 +291,12 @@ def _check_lockstep(n: int, steps: int, place_prob: float, seed: int, through_en
         if through_env:
             td["action"] = action
             td = env.step(td)["next"]
-            obs = {k: td[k] for k in ("window", "inventory", "facing", "propositions")}
+            obs = {k: td[k] for k in keys}
             world = env.world_from_tensordict(td)
         else:
             world, o = W.step(world, action)
-            obs = o._asdict()
+            seen = W.see(world.agent, seen)
+            obs = {**o._asdict(), "memory": W.recall(world.grid, world.agent, seen)}
     return sum(sum(r.inventory.values()) for r in refs)
 
 

@@ -29,12 +29,15 @@ def grounded(f: Formula) -> Formula:
     return Formula(f.op, tuple(grounded(c) for c in f.children))
 
 
-def random_obs(gen: torch.Generator, n: int) -> dict[str, torch.Tensor]:
+def random_obs(gen: torch.Generator, n: int, memory: bool = False) -> dict[str, torch.Tensor]:
     """Observation entries of the shapes in docs/design.md (values need not be valid worlds)."""
     window = torch.rand(n, 8, 5, 5, generator=gen)
     facing = F.one_hot(torch.randint(0, 4, (n,), generator=gen), 4).float()
     inventory = torch.randint(0, 2, (n, 3), generator=gen).float()
-    return {"window": window, "inventory": inventory, "facing": facing}
+    obs = {"window": window, "inventory": inventory, "facing": facing}
+    if memory:
+        obs["memory"] = torch.rand(n, 8, 13, 13, generator=gen)
+    return obs
 
 
 def reference_step(net, formula: Formula, obs: torch.Tensor, hidden: dict, out: dict):
@@ -54,6 +57,9 @@ def reference_step(net, formula: Formula, obs: torch.Tensor, hidden: dict, out: 
     build(formula)
     parent = {ch: i for i, (_, ids) in enumerate(nodes) for ch in ids}
     zeros_h, zeros_s = obs.new_zeros(c.rnn_hidden), obs.new_zeros(c.out_state)
+    if c.memory_hidden:  # the shared memory encoding joins the observation
+        mem = net.memory_encoder
+        obs = torch.cat([obs[:c.obs_dim], torch.relu(mem.weight @ obs[c.obs_dim:] + mem.bias)])
     new_h, new_o = {}, {}
     for i, (op, ids) in enumerate(nodes):
         k = NODE_VOCAB.index(op)

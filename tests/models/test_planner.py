@@ -52,12 +52,13 @@ def tree_of(forms, m):
 
 
 @pytest.mark.parametrize(
-    "dtype, scale, tol",
-    [(torch.float32, None, 1e-5), (torch.float64, 0.3, 1e-10)],
-    ids=["float32-default-init", "float64-large-weights"],
+    "dtype, scale, tol, memory",
+    [(torch.float32, None, 1e-5, 0), (torch.float64, 0.3, 1e-10, 0),
+     (torch.float64, 0.1, 1e-10, 16)],
+    ids=["float32-default-init", "float64-large-weights", "float64-memory"],
 )
-def test_batched_equals_unbatched_reference(dtype, scale, tol):
-    net = make_net(scale=scale, dtype=dtype)
+def test_batched_equals_unbatched_reference(dtype, scale, tol, memory):
+    net = make_net(scale=scale, dtype=dtype, memory_hidden=memory)
     forms = mixed_formulas(12)
     m = max(f.size for f in forms) + 3
     tree = tree_of(forms, m)
@@ -69,7 +70,7 @@ def test_batched_equals_unbatched_reference(dtype, scale, tol):
         torch.testing.assert_close(a, b, atol=tol, rtol=tol)
 
     for _t in range(4):
-        obs = flatten_observation(**random_obs(gen, len(forms))).to(dtype)
+        obs = flatten_observation(**random_obs(gen, len(forms), memory=bool(memory))).to(dtype)
         with torch.no_grad():
             logits, value, hidden, out = net(obs, tree, hidden, out)
             for i, f in enumerate(forms):
@@ -255,6 +256,20 @@ def test_checkpoint_roundtrip_and_architecture_check(tmp_path):
     torch.save(net.state_dict(), tmp_path / "raw.pt")
     with pytest.raises(ValueError, match="not a planner checkpoint"):
         load_planner(tmp_path / "raw.pt")
+    with pytest.raises(ValueError, match=r"another architecture.*memory_hidden: stored 8 vs "
+                                         r"planner 0"):
+        net.load_state_dict(CompositionalPlanner(memory_hidden=8).state_dict())
+
+
+def test_an_observation_without_the_memory_a_planner_reads_fails_clearly():
+    forms = mixed_formulas(3)
+    tree = tree_of(forms, max(f.size for f in forms))
+    gen = torch.Generator().manual_seed(0)
+    plain, memory = random_obs(gen, 3), random_obs(gen, 3, memory=True)
+    with pytest.raises(ValueError, match=r"with memory\) reads 1559 .* got 207.*memory=True"):
+        CompositionalPlanner(memory_hidden=8)(flatten_observation(**plain), tree)
+    with pytest.raises(ValueError, match=r"without memory\) reads 207 .* got 1559"):
+        CompositionalPlanner()(flatten_observation(**memory), tree)
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")

@@ -2,6 +2,7 @@
 
 import random
 
+import pytest
 import torch
 
 from ltl_torchrl.envs import Map, world
@@ -17,9 +18,9 @@ from ltl_torchrl.models import (
 )
 
 
-def planner(seed=0):
+def planner(seed=0, **kw):
     torch.manual_seed(seed)
-    net = CompositionalPlanner()
+    net = CompositionalPlanner(**kw)
     with torch.no_grad():
         net.actor.weight.normal_(0.0, 0.5)  # a policy far from uniform
     return net
@@ -31,8 +32,13 @@ def random_maps(n, seed=0):
     return layout_to_maps(grid, agent, facing)
 
 
-def test_score_equals_log_probs_of_a_sampled_rollout():
-    net = planner()
+@pytest.mark.parametrize("memory", [0, 16], ids=["window", "memory"])
+def test_score_equals_log_probs_of_a_sampled_rollout(memory):
+    """Also with the memory input: ``score`` replays it as the env builds it in ``rollout``."""
+    net = planner(memory_hidden=memory)
+    if memory:
+        with torch.no_grad():
+            net.memory_encoder.weight.normal_(0.0, 0.5)
     rng = random.Random(0)
     forms = [sample_mixed(rng)[1] for _ in range(24)]
     maps = random_maps(len(forms))

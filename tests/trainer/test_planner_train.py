@@ -127,6 +127,25 @@ def test_imitation_epochs_run_first_resume_and_reuse_the_cached_demos(tmp_path):
     assert nll[-1] < nll[0]  # three epochs on 24 demonstrations fit them better
 
 
+def test_a_planner_with_memory_trains_by_imitation_and_a2c(tmp_path):
+    """``model.memory_hidden``: the env observes the memory, the imitation epochs (replayed
+    observations) fit the demonstrations better and train the memory encoder, A2C collects
+    with it, and the checkpoint is refused by a planner without memory."""
+    cfg = tiny(tmp_path, iterations=2, **{"model.memory_hidden": 8, "imitation.demos": 24,
+                                          "imitation.batch_size": 8, "imitation.epochs": 3})
+    torch.manual_seed(0)
+    start = _initial_weights(cfg)["memory_encoder.weight"]
+    assert run(cfg)["iteration"] == 2
+    ckpt = load_checkpoint(tmp_path / "tiny" / "checkpoint.pt", kind="planner")
+    trained = CompositionalPlanner(memory_hidden=8)
+    trained.load_state_dict(ckpt["state_dict"])
+    assert not torch.allclose(trained.memory_encoder.weight, start)
+    nll = [v for _, v in _scalars(tmp_path, "tiny", "imitation/loss_imitation")]
+    assert nll[-1] < nll[0]
+    with pytest.raises(CheckpointError, match="memory_hidden: stored 8"):
+        run(tiny(tmp_path, iterations=3))
+
+
 def test_dagger_rounds_label_the_planners_executions_and_resume(tmp_path):
     """After one behaviour-cloning epoch, each DAgger round executes the planner on demo tasks,
     stores the oracle-labelled executions in ``dagger.pt`` and trains on demos + all rounds; a
