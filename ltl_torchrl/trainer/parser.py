@@ -388,6 +388,9 @@ def run(cfg: Config) -> dict:
         raise ConfigError(f"method={cfg.method!r} is not available; known: {', '.join(METHODS)}")
     if not 0 < cfg.optim.lr_decay <= 1:
         raise ConfigError(f"optim.lr_decay must be in (0, 1], got {cfg.optim.lr_decay}")
+    if not cfg.run.export or repo_path(cfg.run.export).is_dir():
+        raise ConfigError(f"run.export={cfg.run.export!r} must name a file: the parser with the "
+                          "best validation Exec is written there every time it improves")
     return METHODS[cfg.method](cfg)
 
 

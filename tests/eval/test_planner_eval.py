@@ -137,3 +137,19 @@ def test_learning_curve_of_an_imitation_only_run_is_per_epoch(tmp_path, capsys):
     empty.mkdir()
     assert main(["planner-curve", "--run", str(empty), "--out", str(out)]) == 2
     assert "no logged scalars" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["planner", "planner-memory"])
+def test_committed_planners_reproduce_the_success_recorded_beside_them(name):
+    """``checkpoints/<name>.pt`` on the 800-episode held-out set gives, greedily, the per-class
+    rates its ``.json`` recorded when it was exported (so env, memory or planner changes that
+    alter a released planner's behaviour show here)."""
+    from ltl_torchrl.eval.planner import evaluate_items, items_from_split, load_checkpoint_planner
+
+    recorded = json.loads((REPO / "checkpoints" / f"{name}.json").read_text())["metrics"]
+    net = load_checkpoint_planner(REPO / "checkpoints" / f"{name}.pt")
+    assert net.uses_memory == (name == "planner-memory")
+    result = evaluate_items(net, items_from_split(REPO / "checkpoints/planner_heldout.jsonl",
+                                                  None), seed=2020)
+    for cls, row in result["per_class"].items():
+        assert row["success_rate"] == pytest.approx(recorded[f"eval/{cls}"], abs=1e-9), cls

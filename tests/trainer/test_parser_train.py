@@ -82,6 +82,9 @@ def test_lr_decay_sets_each_epochs_rate_also_after_a_resume(data_dir, tmp_path):
     assert [h["train/lr"] for h in first["history"]] == rates[:2]
     with pytest.raises(ConfigError, match="optim.lr_decay"):
         run_stage("parser", cfg(data_dir, tmp_path, optim={"lr_decay": 0.0}))
+    for export in ("", str(tmp_path)):  # no file to write the best parser to
+        with pytest.raises(ConfigError, match="run.export=.* must name a file"):
+            run_stage("parser", cfg(data_dir, tmp_path, run={"export": export}))
 
 
 def test_eval_cli_scores_the_checkpoint(trained, data_dir, capsys):
