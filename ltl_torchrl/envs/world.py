@@ -121,8 +121,7 @@ def _tables(device: torch.device) -> _Tables:
 
         moves = torch.tensor(list(MOVES.values()))  # [4, 2]
         items = (torch.arange(N_CHANNELS) >= 1) & (torch.arange(N_CHANNELS) <= N_ITEMS)
-        half = VIEW // 2
-        span = range(-half, half + 1)
+        span = range(-PAD, PAD + 1)
         offsets = torch.tensor([(dr, dc) for dr in span for dc in span])  # [25, 2]
         reach = range(-(SIZE - 1), SIZE)
         ego = torch.tensor([(dr, dc) for dr in reach for dc in reach])  # [MEMORY ** 2, 2]

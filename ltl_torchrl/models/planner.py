@@ -73,6 +73,7 @@ from torchrl.modules import (
     recurrent_mode,
 )
 
+from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.formula_tensors import ARITY, FORMULA_KEY, NODE_VOCAB
 
 __all__ = [
@@ -96,7 +97,7 @@ __all__ = [
 OBS_KEYS = ("window", "inventory", "facing")
 OBS_DIM = 8 * 5 * 5 + 3 + 4
 MEMORY_KEY = "memory"
-MEMORY_DIM = 8 * 13 * 13  # CraftEnv(memory=True)'s egocentric memory of the cells seen
+MEMORY_DIM = W.N_CHANNELS * W.MEMORY * W.MEMORY  # 1352: CraftEnv(memory=True)'s memory
 HIDDEN_KEY = "planner_hidden"
 OUT_KEY = "planner_out"
 EMBED_KEY = "planner_embedding"
