@@ -23,7 +23,8 @@ test: $(STAMP)
 run: $(STAMP)
 	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.trainer
 
-# From scratch, planner included: the planner (oracle demos + imitation, ~35 min), then the pipeline against it
+# From scratch, planner included: the planner (oracle demos, imitation, 8 window-expert DAgger rounds;
+# ~2 h), then the pipeline against it
 # (dataset, IML + generator, eval, report). Everything goes to runs/reproduce*.
 reproduce: $(STAMP)
 	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.trainer --config-name planner \

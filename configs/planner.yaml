@@ -1,5 +1,7 @@
 # Planner pretraining (SPEC §4): python -m ltl_torchrl.trainer --config-name planner
-# Defaults: the recipe of checkpoints/planner.pt, imitation of the oracle then (optionally) A2C/PPO.
+# Defaults: the recipe of checkpoints/planner.pt (session 7): a memory of the cells seen, 10 epochs of
+# imitation of the oracle, then 8 DAgger rounds taught by the window-limited expert (~2 h on 2 cores).
+# checkpoints/planner-nomemory.pt: model.memory_hidden=0 dagger.rounds=0 (imitation only, 37 min).
 # Every value of the schema (ltl_torchrl/trainer/planner.py: Config) is named here once.
 # Released settings (Kuo et al.) differ where marked `released:`; docs/planner.md says why.
 defaults:
@@ -33,7 +35,7 @@ model:
   rnn_hidden: 64
   out_state: 32
   detach_state: false
-  memory_hidden: 0  # > 0: also read the memory of the cells seen so far (beyond SPEC §4; docs/planner.md)
+  memory_hidden: 64  # > 0: also read the memory of the cells seen so far (beyond SPEC §4; docs/planner.md)
 
 collector:
   kind: single
@@ -50,7 +52,7 @@ loss:
   loss_critic_type: l2
   normalize_advantage: true
   bptt: false  # gradients stop at the stored recurrent state, as the released code
-  kind: ppo  # ppo (ClipPPOLoss, session 2) or a2c (TorchRL A2CLoss: checkpoints/planner.pt)
+  kind: ppo  # ppo (ClipPPOLoss, session 2) or a2c (TorchRL A2CLoss: checkpoints/planner-a2c.pt)
   clip_epsilon: 0.2  # kind=ppo only
 
 imitation:  # behaviour cloning of oracle demonstrations before A2C/PPO (docs/planner.md)
@@ -62,12 +64,12 @@ imitation:  # behaviour cloning of oracle demonstrations before A2C/PPO (docs/pl
   critic_coeff: 0.5
 
 dagger:  # after behaviour cloning: the planner executes, the oracle labels its states
-  rounds: 0  # 0: behaviour cloning only
-  episodes: 20000  # executions per round
+  rounds: 8  # 0: behaviour cloning only
+  episodes: 10000  # executions per round
   epochs: 1  # imitation epochs over demos + all labelled executions, per round
   greedy: false  # sample the executions from the planner
   lr: 3.0e-4  # learning rate of the DAgger epochs
-  expert: oracle  # labels: oracle (sees the whole map) or belief (only the cells seen so far)
+  expert: belief  # labels: oracle (sees the whole map) or belief (only the cells seen so far)
   samples: 8  # belief: consistent maps drawn per labelled state
   position: false  # belief: the expert also knows where the robot stands (session 6 runs: true)
   demos: true  # keep the behaviour-cloning demonstrations in the DAgger aggregate
@@ -85,7 +87,7 @@ train:
   max_minutes: 0  # A2C/PPO budget after imitation (resumes count); 0: none, as checkpoints/planner.pt
                   # (fine-tuning measured neutral to harmful, docs/planner.md); RL only: 42
   minibatches: 16  # 16 updates of 128 frames per 2048-frame batch (released: 1 update)
-  epochs: 2  # passes over each batch (checkpoints/planner.pt: 1)
+  epochs: 2  # passes over each batch (checkpoints/planner-a2c.pt: 1)
   entropy_coeff_final: 0.01
 
 eval:

@@ -128,3 +128,29 @@ def test_make_reproduce_commands_compose_to_valid_stage_configs():
     data, parser, skip, ev, rep = pipeline.stage_configs(pipe)
     assert parser["weak"]["planner"] == ev["planner"] == planner.run.export
     assert not skip and parser["method"] == "iml"
+
+
+def test_planner_yaml_is_the_recipe_of_the_committed_planner():
+    """`--config-name planner` with no overrides composes to the config recorded beside
+    `checkpoints/planner.pt` (all but the `run` group and the logger), so the documented
+    command is the one that made it."""
+    import dataclasses
+    import json
+
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from ltl_torchrl.trainer.common import CONFIG_DIR, REPO_ROOT, validate
+    from ltl_torchrl.trainer.stages import stage_module
+
+    with initialize_config_dir(str(CONFIG_DIR), version_base=None):
+        raw = OmegaConf.to_container(compose("planner"), resolve=True)
+    raw.pop("stage")
+    cfg = validate(raw, stage_module("planner").Config, "planner")
+    ours = OmegaConf.to_container(OmegaConf.structured(cfg))
+    ours["env"]["shaping_gamma"] = cfg.loss.gamma  # resolved at run time, as stored
+    stored = json.loads((REPO_ROOT / "checkpoints" / "planner.json").read_text())["config"]
+    for group in dataclasses.asdict(cfg):
+        if group not in ("run", "logger"):
+            assert ours[group] == stored[group], group
+    assert cfg.run.export == "checkpoints/planner.pt"
