@@ -138,7 +138,7 @@ def test_two_node_recipe_on_loopback_trains_the_planner(tmp_path):
         "train.epochs=1", "++collector.launcher=submitit_delayed", f"++collector.tcp_port={port}",
         "env.formulas=[F apple]", "env.n_envs=4", "env.max_nodes=8",
         "collector.frames_per_batch=32", "train.total_frames=96", "train.minibatches=1",
-        "train.max_minutes=null", "imitation.epochs=0",
+        "train.max_minutes=null", "imitation.epochs=0", "dagger.rounds=0",
         "eval.per_class=0", "eval.general=0", "eval.interval=0",
     ]
     try:

@@ -271,7 +271,7 @@ def _command(root: Path, iterations: int) -> list[str]:
         f"run.root={root}", "run.name=killed", "run.checkpoint_interval=1", "run.export=",
         "env.formulas=[F apple]", f"env.n_envs={n}", "env.max_nodes=8",
         f"collector.frames_per_batch={n * t}", f"train.total_frames={n * t * iterations}",
-        "train.minibatches=1", "train.max_minutes=null", "imitation.epochs=0",
+        "train.minibatches=1", "train.max_minutes=null", "imitation.epochs=0", "dagger.rounds=0",
         "eval.per_class=0", "eval.general=0", "eval.interval=0", "logger.wandb=false",
     ]
 
