@@ -63,7 +63,7 @@ imitation:  # behaviour cloning of oracle demonstrations before A2C/PPO (docs/pl
   max_grad_norm: 5.0
   critic_coeff: 0.5
 
-dagger:  # after behaviour cloning: the planner executes, the oracle labels its states
+dagger:  # after behaviour cloning: the planner executes, the teacher (dagger.expert) labels its states
   rounds: 8  # 0: behaviour cloning only
   episodes: 10000  # executions per round
   epochs: 1  # imitation epochs over demos + all labelled executions, per round

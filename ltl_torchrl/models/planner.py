@@ -95,7 +95,7 @@ __all__ = [
 ]
 
 OBS_KEYS = ("window", "inventory", "facing")
-OBS_DIM = 8 * 5 * 5 + 3 + 4
+OBS_DIM = W.N_CHANNELS * W.VIEW ** 2 + W.N_ITEMS + len(W.MOVES)  # 207: window, inventory, facing
 MEMORY_KEY = "memory"
 MEMORY_DIM = W.N_CHANNELS * W.MEMORY * W.MEMORY  # 1352: CraftEnv(memory=True)'s memory
 HIDDEN_KEY = "planner_hidden"

@@ -97,16 +97,24 @@ def test_pipeline_checks_every_group_before_running(tmp_path):
     assert not (tmp_path / "data").exists()  # nothing ran
 
 
+def _compose(name: str, overrides: list[str] = ()) -> dict:
+    """``configs/<name>.yaml`` with ``overrides``, composed by Hydra as the CLI does."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from ltl_torchrl.trainer.common import CONFIG_DIR
+
+    with initialize_config_dir(str(CONFIG_DIR), version_base=None):
+        return OmegaConf.to_container(compose(name, list(overrides)), resolve=True)
+
+
 def test_make_reproduce_commands_compose_to_valid_stage_configs():
     """Every `python -m ltl_torchrl.trainer` line of the Makefile's `reproduce` recipe gives
     configs the stages accept (the recipe takes an hour, so CI checks its wiring)."""
     import shlex
 
-    from hydra import compose, initialize_config_dir
-    from omegaconf import OmegaConf
-
     from ltl_torchrl.trainer import pipeline
-    from ltl_torchrl.trainer.common import CONFIG_DIR, REPO_ROOT, validate
+    from ltl_torchrl.trainer.common import REPO_ROOT, validate
     from ltl_torchrl.trainer.stages import stage_module
 
     text = (REPO_ROOT / "Makefile").read_text().replace("\\\n", " ")
@@ -119,10 +127,8 @@ def test_make_reproduce_commands_compose_to_valid_stage_configs():
         name = "pipeline"
         if args[:1] == ["--config-name"]:
             name, args = args[1], args[2:]
-        with initialize_config_dir(str(CONFIG_DIR), version_base=None):
-            raw = OmegaConf.to_container(compose(name, args), resolve=True)
-        stage = raw.pop("stage")
-        seen[stage] = raw
+        raw = _compose(name, args)
+        seen[raw.pop("stage")] = raw
     planner = validate(seen["planner"], stage_module("planner").Config, "planner")
     pipe = validate(seen["pipeline"], pipeline.Config, "pipeline")
     data, parser, skip, ev, rep = pipeline.stage_configs(pipe)
@@ -137,14 +143,12 @@ def test_planner_yaml_is_the_recipe_of_the_committed_planner():
     import dataclasses
     import json
 
-    from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    from ltl_torchrl.trainer.common import CONFIG_DIR, REPO_ROOT, validate
+    from ltl_torchrl.trainer.common import REPO_ROOT, validate
     from ltl_torchrl.trainer.stages import stage_module
 
-    with initialize_config_dir(str(CONFIG_DIR), version_base=None):
-        raw = OmegaConf.to_container(compose("planner"), resolve=True)
+    raw = _compose("planner")
     raw.pop("stage")
     cfg = validate(raw, stage_module("planner").Config, "planner")
     ours = OmegaConf.to_container(OmegaConf.structured(cfg))
