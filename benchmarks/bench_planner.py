@@ -4,10 +4,11 @@ Both runs do the same work: every formula is stepped ``--steps`` times (inferenc
 tree schedule rebuilt each step as in a collector. Rates are formula-steps per second, measured in
 one process on one thread, best of ``--rounds`` alternating rounds. A last line times the
 training-style sequence mode (``[batch, steps]``, forward and backward). ``--memory H`` times a
-planner that also reads the memory of seen cells (``memory_hidden=H``).
+planner that also reads the memory of seen cells (``memory_hidden=H``); ``--hidden H`` sets the
+observation and GRU widths (SPEC §4: 64).
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_planner.py [--batch 256] [--steps 20]
-        [--memory 64]
+        [--memory 64] [--hidden 64]
 """
 
 from __future__ import annotations
@@ -46,13 +47,15 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rounds", type=int, default=3, help="alternating timing rounds")
     ap.add_argument("--memory", type=int, default=0, help="memory_hidden (0: no memory input)")
+    ap.add_argument("--hidden", type=int, default=64, help="obs_hidden and rnn_hidden")
     args = ap.parse_args()
     torch.set_num_threads(1)
     torch.manual_seed(args.seed)
     rng = random.Random(args.seed)
     forms = [ground(sample_mixed(rng)[1]) for _ in range(args.batch)]
     m = max(f.size for f in forms)
-    net = CompositionalPlanner(memory_hidden=args.memory)
+    net = CompositionalPlanner(memory_hidden=args.memory, obs_hidden=args.hidden,
+                               rnn_hidden=args.hidden)
     w, ob = world.sample(args.batch, torch.Generator().manual_seed(args.seed))
     memory = world.recall(w.grid, w.agent, world.see(w.agent)) if args.memory else None
     obs = flatten_observation(ob.window, ob.inventory, ob.facing, memory)

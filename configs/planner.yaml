@@ -73,6 +73,7 @@ dagger:  # after behaviour cloning: the planner executes, the teacher (dagger.ex
   samples: 8  # belief: consistent maps drawn per labelled state
   position: false  # belief: the expert also knows where the robot stands (session 6 runs: true)
   demos: true  # keep the behaviour-cloning demonstrations in the DAgger aggregate
+  init: ""  # another run's dagger.pt: its labelled executions join the aggregate from the start
 
 optim:
   name: adam  # released: rmsprop

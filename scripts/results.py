@@ -6,9 +6,11 @@
 
 For every split (``<data>/<split>/test.jsonl``; a missing one is an error) it scores the rows
 Random, Supervised, RL, RL+gen, IML, IML+gen, IML with the episode-end reward
-(``weak.early_factor=0``, beyond the paper), the end-to-end seq2seq baseline and the true
-formulas (Plan's ceiling for the planner) with :func:`ltl_torchrl.eval.parser.evaluate`
-(masked beam search, width 10), beside the paper's figures (SPEC §6). The machine split reads
+(``weak.early_factor=0``, beyond the paper), the end-to-end seq2seq baseline, the named
+objects (the disjunction of the true formula's atoms: what Exec rewards without any temporal
+meaning) and the true formulas (Plan's ceiling for the planner) with
+:func:`ltl_torchrl.eval.parser.evaluate` (masked beam search, width 10), beside the paper's
+figures (SPEC §6). The machine split reads
 ``<checkpoints>/parser-<tag>.pt``, any other split ``parser-<tag>-<split>.pt``; a missing
 checkpoint gives a "not trained" row and a warning. It adds a per-class table (Exec / Exact)
 per split and the learning curves (validation Exec / Exact, training reward) of the weakly
@@ -38,10 +40,11 @@ from ltl_torchrl.eval.report import plot_scalars  # noqa: E402
 from ltl_torchrl.models import load_planner  # noqa: E402
 from ltl_torchrl.trainer.checkpoint import CheckpointError  # noqa: E402
 
-#: (row name, checkpoint tag); tag None: Random, "truth": the true formulas.
+#: (row name, checkpoint tag); tag None: Random, "objects" / "truth": made from the true formulas.
 ROWS = [("Random", None), ("Supervised", "supervised"), ("RL", "rl"), ("RL+gen", "rl-gen"),
         ("IML", "iml"), ("IML+gen", "iml-gen"), ("IML, episode-end reward", "iml-end"),
-        ("End-to-end baseline", "seq2seq"), ("True formulas", "truth")]
+        ("End-to-end baseline", "seq2seq"), ("Named objects (OR of the atoms)", "objects"),
+        ("True formulas", "truth")]
 WEAK = ("rl", "rl-gen", "iml", "iml-gen", "iml-end")
 CLASSES = ("guarantee", "safety", "obligation", "recurrence", "persistence", "reactivity")
 
@@ -98,8 +101,9 @@ def score_split(split: str, commands: Sequence, checkpoints: Path, planner, beam
     for name, tag in ROWS:
         if tag is None:
             rep = evaluate(commands, planner=planner, max_len=RANDOM_BUDGET, seed=0)
-        elif tag == "truth":
-            rep = evaluate(commands, planner=planner, truth=True)
+        elif tag in ("truth", "objects"):
+            rep = evaluate(commands, planner=planner, truth=tag == "truth",
+                           objects=tag == "objects")
         else:
             path = checkpoint_path(checkpoints, tag, split)
             if not path.is_file():
@@ -214,7 +218,10 @@ def results(out: str | Path = "docs/results.md", planner: str | None = "checkpoi
              "masked greedy decoding") + "; Random draws a valid token uniformly at every step "
           f"(budget {RANDOM_BUDGET}, seed 0); the end-to-end baseline (seq2seq, no formula) "
           "acts greedily and is scored by Plan only; *True formulas* runs the planner on the "
-          "gold formulas, so its Plan is the ceiling this planner puts on every parser. "
+          "gold formulas, so its Plan is the ceiling this planner puts on every parser; "
+          "*Named objects* is the disjunction of the gold formula's atoms (grounded: walk "
+          "towards one of the named objects until you reach it), a formula without any "
+          "temporal meaning, to show how much Exec a parser gets for naming the objects. "
           "Metrics in percent (SPEC §6): Exec and Seq / Exact per command, Plan per "
           "environment (command × demonstration map). Paper figures (Wang et al. 2020, "
           "SPEC §6) in italics beside ours; – where the paper gives none. Our open-lexicon "
@@ -237,7 +244,7 @@ def results(out: str | Path = "docs/results.md", planner: str | None = "checkpoi
         print(f"\n## {title}: {paths[s]} ({len(cmds)} commands, {n_envs} environments)\n")
         print(table + "\n\nPer class, Exec / Exact:\n\n" + classes)
         tags = ", ".join(f"`{checkpoint_path(checkpoints, t, s).name}`"
-                         for _, t in ROWS if t not in (None, "truth"))
+                         for _, t in ROWS if t not in (None, "objects", "truth"))
         md += [f"## {title}", "",
                f"`{paths[s]}`: {len(cmds)} commands, {n_envs} environments; checkpoints "
                f"{tags} in `{checkpoints}`.", "", table, ""]

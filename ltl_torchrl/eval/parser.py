@@ -4,11 +4,14 @@
         --split data/machine/test.jsonl [--planner checkpoints/planner.pt] [--json]
     python -m ltl_torchrl.eval parser --random --split data/machine/test.jsonl [--planner P]
     python -m ltl_torchrl.eval parser --truth --split data/machine/test.jsonl --planner P
+    python -m ltl_torchrl.eval parser --objects --split data/machine/test.jsonl [--planner P]
     python -m ltl_torchrl.eval parser --checkpoint checkpoints/parser-seq2seq.pt --split ...
 
 A parser checkpoint is decoded with masked beam search (``--decode``, ``--beam``) and scored
 by Exec / Seq / Exact (+ Plan with ``--planner``); ``--random`` scores uniformly drawn valid
-formulas (the Random baseline), ``--truth`` the true formulas (Plan's ceiling for a planner);
+formulas (the Random baseline), ``--truth`` the true formulas (Plan's ceiling for a planner),
+``--objects`` the disjunction of the true formula's atoms ("reach one of the named objects":
+what Exec alone rewards, with no temporal meaning);
 a seq2seq checkpoint (the end-to-end baseline) is run greedily on every demo map and scored by
 Plan. Errors print one line and exit 2.
 """
@@ -26,7 +29,7 @@ import torch
 from ltl_torchrl.data import DatasetError, load_commands
 from ltl_torchrl.envs.formula_mask import FormulaMask, random_formulas
 from ltl_torchrl.eval.metrics import format_table, plan_only, score_predictions
-from ltl_torchrl.ltl import Formula, Vocabulary
+from ltl_torchrl.ltl import Atom, Formula, Vocabulary, disj
 from ltl_torchrl.models import Parser, load_planner
 from ltl_torchrl.models.seq2seq import Seq2SeqAgent
 from ltl_torchrl.trainer.checkpoint import CheckpointError, load_checkpoint
@@ -40,12 +43,19 @@ def random_predictions(n: int, max_len: int = 20, seed: int = 0,
     return [vocab.decode(row) for row in ids.tolist()]
 
 
+def named_objects(formula: Formula) -> Formula:
+    """``a | b | ...`` over the atoms of ``formula`` (sorted): grounded, "walk towards one of
+    them until you reach it", which accepts any demonstration that goes straight to one."""
+    return disj(*(Atom(a) for a in sorted(formula.atoms())))
+
+
 def evaluate(commands: Sequence, *, parser: Parser | None = None,
              agent: Seq2SeqAgent | None = None, planner=None, decode: str = "beam",
              beam: int = 10, max_len: int | None = None, seed: int = 0,
-             truth: bool = False) -> dict:
+             truth: bool = False, objects: bool = False) -> dict:
     """The report of one model (``parser``), the seq2seq ``agent``, the true formulas
-    (``truth``: the planner's ceiling for Plan), or Random (none of these)."""
+    (``truth``: the planner's ceiling for Plan), their :func:`named_objects` (``objects``),
+    or Random (none of these)."""
     start = time.perf_counter()
     if agent is not None:
         rows = [(c, d) for c in commands for d in c.demos]
@@ -59,6 +69,8 @@ def evaluate(commands: Sequence, *, parser: Parser | None = None,
     else:
         if truth:
             preds, name = [c.parsed for c in commands], "true formulas"
+        elif objects:
+            preds, name = [named_objects(c.parsed) for c in commands], "named objects"
         elif parser is not None:
             preds = parser.parse([c.sentence for c in commands], mode=decode, width=beam,
                                  max_len=max_len)
@@ -88,6 +100,8 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--random", action="store_true", help="score the Random baseline")
     p.add_argument("--truth", action="store_true",
                    help="score the true formulas (Plan: the planner's ceiling)")
+    p.add_argument("--objects", action="store_true",
+                   help="score the disjunction of each true formula's atoms")
     p.add_argument("--split", required=True, help="a JSON Lines split with formulas")
     p.add_argument("--planner", help="planner checkpoint, for Plan (parser and Random)")
     p.add_argument("--decode", default="beam", choices=("beam", "greedy"))
@@ -101,14 +115,14 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> dict:
     torch.set_num_threads(1)
-    if bool(args.checkpoint) + bool(args.random) + bool(args.truth) != 1:
-        raise ValueError("give one of --checkpoint PATH, --random, --truth")
+    if bool(args.checkpoint) + bool(args.random) + bool(args.truth) + bool(args.objects) != 1:
+        raise ValueError("give one of --checkpoint PATH, --random, --truth, --objects")
     commands = load_commands(args.split, require_formula=True)
     parser, agent = _load_model(args.checkpoint) if args.checkpoint else (None, None)
     planner = load_planner(args.planner) if args.planner and agent is None else None
     report = evaluate(commands, parser=parser, agent=agent, planner=planner,
                       decode=args.decode, beam=args.beam, max_len=args.max_len, seed=args.seed,
-                      truth=args.truth)
+                      truth=args.truth, objects=args.objects)
     report.update(split=args.split, checkpoint=args.checkpoint, planner=args.planner)
     if args.json:
         print(json.dumps(report, indent=2, sort_keys=True))

@@ -44,6 +44,7 @@ from omegaconf import OmegaConf
 from tensordict import TensorDict, TensorDictBase
 
 from ltl_torchrl.collectors.factory import CollectorConfig, make_collector
+from ltl_torchrl.envs.formula_tensors import FORMULA_KEY
 from ltl_torchrl.envs.maps import Map
 from ltl_torchrl.losses.a2c import LOSS_KEYS, A2CConfig, PlannerA2C
 from ltl_torchrl.losses.imitation import IMITATION_KEYS, PlannerImitation, length_batches
@@ -137,6 +138,7 @@ class DaggerConfig:
     samples: int = 8  # belief: consistent maps per labelled state
     position: bool = False  # belief: the expert also knows where the robot stands
     demos: bool = True  # keep the behaviour-cloning demonstrations in the aggregate
+    init: str = ""  # another run's dagger.pt: its labelled executions start the aggregate
 
 
 @dataclass
@@ -384,6 +386,24 @@ def oracle_demos(cfg: Config, directory: Path) -> TensorDict:
     return demos
 
 
+def initial_rows(cfg: Config, demos: TensorDict) -> TensorDict | None:
+    """The labelled executions of ``dagger.init`` (another run's ``dagger.pt``), as round -1:
+    behaviour cloning trains on them beside the demonstrations and no round drops them."""
+    if not cfg.dagger.init:
+        return None
+    path = Path(cfg.dagger.init).expanduser()
+    if not path.is_file():
+        raise ConfigError(f"dagger.init={cfg.dagger.init}: no such file (a run's dagger.pt)")
+    rows = load_checkpoint(path, kind="planner_dagger")["rows"]
+    for key, setting in (((FORMULA_KEY, "op"), "env.max_nodes"), ("action", "env.horizon")):
+        mine, theirs = list(demos[key].shape[1:]), list(rows[key].shape[1:])
+        if mine != theirs:
+            raise ConfigError(f"dagger.init={cfg.dagger.init}: its rows have {key} of shape "
+                              f"{theirs}, this run's {mine} ({setting} differs)")
+    rows["round"] = torch.full((len(rows),), -1, dtype=torch.int64)
+    return rows
+
+
 def dagger_round(cfg: Config, net: CompositionalPlanner, demos: TensorDict,
                  done: TensorDict | None, round_: int, path: Path) -> TensorDict:
     """``done`` (the labelled executions of earlier rounds) plus those of round ``round_``,
@@ -413,7 +433,7 @@ def imitate(cfg: Config, net: CompositionalPlanner, optim, update, progress: Pro
     loss_fn = PlannerImitation(net, cfg.loss.gamma, cfg.imitation.critic_coeff)
     total = imitation_epochs(cfg)
     dagger_path = directory / "dagger.pt"
-    dagger = None  # the labelled executions so far
+    dagger = initial_rows(cfg, demos)  # the labelled executions so far
     if progress.imitation_epoch > cfg.imitation.epochs and dagger_path.is_file():
         dagger = load_checkpoint(dagger_path, kind="planner_dagger")["rows"]
     while progress.imitation_epoch < total:

@@ -139,7 +139,7 @@ def test_learning_curve_of_an_imitation_only_run_is_per_epoch(tmp_path, capsys):
     assert "no logged scalars" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("name", ["planner", "planner-nomemory"])
+@pytest.mark.parametrize("name", ["planner", "planner-nomemory", "planner-wide"])
 def test_committed_planners_reproduce_the_success_recorded_beside_them(name):
     """``checkpoints/<name>.pt`` on the 800-episode held-out set gives, greedily, the per-class
     rates its ``.json`` recorded when it was exported (so env, memory or planner changes that
@@ -148,7 +148,7 @@ def test_committed_planners_reproduce_the_success_recorded_beside_them(name):
 
     recorded = json.loads((REPO / "checkpoints" / f"{name}.json").read_text())["metrics"]
     net = load_checkpoint_planner(REPO / "checkpoints" / f"{name}.pt")
-    assert net.uses_memory == (name == "planner")
+    assert net.uses_memory == (name != "planner-nomemory")
     result = evaluate_items(net, items_from_split(REPO / "checkpoints/planner_heldout.jsonl",
                                                   None), seed=2020)
     for cls, row in result["per_class"].items():

@@ -69,7 +69,8 @@ def test_results_markdown_rows_and_numbers(setup, capsys):
             for line in md.split("### Per class")[0].splitlines()  # the main table
             if line.startswith("| ") and "|---" not in line}
     for name in ("Random", "Supervised", "RL", "RL+gen", "IML", "IML+gen",
-                 "IML, episode-end reward", "End-to-end baseline", "True formulas"):
+                 "IML, episode-end reward", "End-to-end baseline",
+                 "Named objects (OR of the atoms)", "True formulas"):
         assert name in rows, name
     for name in ("RL", "RL+gen", "IML", "IML+gen", "IML, episode-end reward",
                  "End-to-end baseline"):
@@ -86,12 +87,14 @@ def test_results_markdown_rows_and_numbers(setup, capsys):
                                planner=net, decode="beam", beam=10),
         "Random": evaluate(commands, planner=net, max_len=20, seed=0),
         "True formulas": evaluate(commands, planner=net, truth=True),
+        "Named objects (OR of the atoms)": evaluate(commands, planner=net, objects=True),
     }
     for name, rep in expected.items():
         agg = rep["overall"]
         assert rows[name][:5] == [str(N)] + [f"{100 * agg[m]:.1f}"
                                              for m in ("exec", "plan", "seq", "exact")], name
     assert rows["True formulas"][1] == "100.0" and rows["True formulas"][4] == "100.0"
+    assert rows["Named objects (OR of the atoms)"][4] == "0.0"  # no generated formula is an OR
     sup = expected["Supervised"]["by_class"]
     cls = next(iter(sup))
     assert f"{100 * sup[cls]['exec']:.1f} / {100 * sup[cls]['exact']:.1f}" in md

@@ -154,7 +154,11 @@ def test_planner_yaml_is_the_recipe_of_the_committed_planner():
     ours = OmegaConf.to_container(OmegaConf.structured(cfg))
     ours["env"]["shaping_gamma"] = cfg.loss.gamma  # resolved at run time, as stored
     stored = json.loads((REPO_ROOT / "checkpoints" / "planner.json").read_text())["config"]
+    default = OmegaConf.to_container(OmegaConf.structured(type(cfg)()))
     for group in dataclasses.asdict(cfg):
         if group not in ("run", "logger"):
+            # keys added after the export (e.g. dagger.init) hold their default: off
+            if isinstance(ours[group], dict):
+                stored[group] |= {k: default[group][k] for k in ours[group].keys() - stored[group]}
             assert ours[group] == stored[group], group
     assert cfg.run.export == "checkpoints/planner.pt"

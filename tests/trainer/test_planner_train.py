@@ -189,6 +189,25 @@ def test_dagger_with_the_window_expert_and_without_the_demos(tmp_path, monkeypat
     assert calls == [2]  # the window expert labelled them, with dagger.samples maps
 
 
+def test_dagger_init_starts_the_aggregate_with_another_runs_rows(tmp_path):
+    """``dagger.init`` adds another run's labelled executions to behaviour cloning (as round
+    -1, kept by later rounds), for a student of another width; rows of another tree size or
+    a missing file are one ConfigError naming the setting."""
+    bc = {"imitation.demos": 16, "imitation.batch_size": 8, "imitation.epochs": 1,
+          "dagger.episodes": 12, "train.total_frames": 0}
+    run(tiny(tmp_path, "teacher", **bc, **{"dagger.rounds": 1}))
+    init = str(tmp_path / "teacher" / "dagger.pt")
+    run(tiny(tmp_path, "wide", **bc, **{"dagger.rounds": 1, "dagger.init": init,
+                                        "model.rnn_hidden": 96}))
+    rows = load_checkpoint(tmp_path / "wide" / "dagger.pt", kind="planner_dagger")["rows"]
+    assert rows["round"].tolist() == [-1] * 12 + [0] * 12
+    assert [v for _, v in _scalars(tmp_path, "wide", "imitation/rows")] == [28, 40]
+    with pytest.raises(ConfigError, match="env.max_nodes differs"):
+        run(tiny(tmp_path, "other", **bc, **{"dagger.init": init, "env.max_nodes": 16}))
+    with pytest.raises(ConfigError, match="dagger.init=.*no such file"):
+        run(tiny(tmp_path, "none", **bc, **{"dagger.init": str(tmp_path / "nope.pt")}))
+
+
 def test_bad_configs_fail_before_training(tmp_path):
     with pytest.raises(ConfigError, match="imitation.epochs"):
         run(tiny(tmp_path, **{"imitation.epochs": -1}))
