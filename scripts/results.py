@@ -102,8 +102,7 @@ def score_split(split: str, commands: Sequence, checkpoints: Path, planner, beam
         if tag is None:
             rep = evaluate(commands, planner=planner, max_len=RANDOM_BUDGET, seed=0)
         elif tag in ("truth", "objects"):
-            rep = evaluate(commands, planner=planner, truth=tag == "truth",
-                           objects=tag == "objects")
+            rep = evaluate(commands, planner=planner, gold=tag)
         else:
             path = checkpoint_path(checkpoints, tag, split)
             if not path.is_file():

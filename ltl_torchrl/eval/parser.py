@@ -49,13 +49,17 @@ def named_objects(formula: Formula) -> Formula:
     return disj(*(Atom(a) for a in sorted(formula.atoms())))
 
 
+#: Predictions made from each command's true formula (``evaluate(gold=...)``): row name, maker.
+GOLD = {"truth": ("true formulas", lambda f: f), "objects": ("named objects", named_objects)}
+
+
 def evaluate(commands: Sequence, *, parser: Parser | None = None,
              agent: Seq2SeqAgent | None = None, planner=None, decode: str = "beam",
              beam: int = 10, max_len: int | None = None, seed: int = 0,
-             truth: bool = False, objects: bool = False) -> dict:
-    """The report of one model (``parser``), the seq2seq ``agent``, the true formulas
-    (``truth``: the planner's ceiling for Plan), their :func:`named_objects` (``objects``),
-    or Random (none of these)."""
+             gold: str | None = None) -> dict:
+    """The report of one model (``parser``), the seq2seq ``agent``, formulas made from the gold
+    ones (``gold="truth"``: the true formulas, the planner's ceiling for Plan; ``"objects"``:
+    their :func:`named_objects`), or Random (none of these)."""
     start = time.perf_counter()
     if agent is not None:
         rows = [(c, d) for c in commands for d in c.demos]
@@ -67,10 +71,9 @@ def evaluate(commands: Sequence, *, parser: Parser | None = None,
         report = plan_only(commands, traces)
         report["model"] = "seq2seq"
     else:
-        if truth:
-            preds, name = [c.parsed for c in commands], "true formulas"
-        elif objects:
-            preds, name = [named_objects(c.parsed) for c in commands], "named objects"
+        if gold is not None:
+            name, make = GOLD[gold]
+            preds = [make(c.parsed) for c in commands]
         elif parser is not None:
             preds = parser.parse([c.sentence for c in commands], mode=decode, width=beam,
                                  max_len=max_len)
@@ -122,7 +125,7 @@ def run(args: argparse.Namespace) -> dict:
     planner = load_planner(args.planner) if args.planner and agent is None else None
     report = evaluate(commands, parser=parser, agent=agent, planner=planner,
                       decode=args.decode, beam=args.beam, max_len=args.max_len, seed=args.seed,
-                      truth=args.truth, objects=args.objects)
+                      gold="truth" if args.truth else "objects" if args.objects else None)
     report.update(split=args.split, checkpoint=args.checkpoint, planner=args.planner)
     if args.json:
         print(json.dumps(report, indent=2, sort_keys=True))

@@ -86,8 +86,8 @@ def test_results_markdown_rows_and_numbers(setup, capsys):
         "Supervised": evaluate(commands, parser=load_parser(ckpt / "parser-supervised.pt"),
                                planner=net, decode="beam", beam=10),
         "Random": evaluate(commands, planner=net, max_len=20, seed=0),
-        "True formulas": evaluate(commands, planner=net, truth=True),
-        "Named objects (OR of the atoms)": evaluate(commands, planner=net, objects=True),
+        "True formulas": evaluate(commands, planner=net, gold="truth"),
+        "Named objects (OR of the atoms)": evaluate(commands, planner=net, gold="objects"),
     }
     for name, rep in expected.items():
         agg = rep["overall"]
