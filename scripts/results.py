@@ -35,12 +35,12 @@ import torch  # noqa: E402
 
 from ltl_torchrl.data import load_commands  # noqa: E402
 from ltl_torchrl.eval.metrics import METRICS, format_table  # noqa: E402
-from ltl_torchrl.eval.parser import _load_model, evaluate  # noqa: E402
+from ltl_torchrl.eval.parser import GOLD, _load_model, evaluate  # noqa: E402
 from ltl_torchrl.eval.report import plot_scalars  # noqa: E402
 from ltl_torchrl.models import load_planner  # noqa: E402
 from ltl_torchrl.trainer.checkpoint import CheckpointError  # noqa: E402
 
-#: (row name, checkpoint tag); tag None: Random, "objects" / "truth": made from the true formulas.
+#: (row name, checkpoint tag); tag None: Random, a key of ``GOLD``: made from the true formulas.
 ROWS = [("Random", None), ("Supervised", "supervised"), ("RL", "rl"), ("RL+gen", "rl-gen"),
         ("IML", "iml"), ("IML+gen", "iml-gen"), ("IML, episode-end reward", "iml-end"),
         ("End-to-end baseline", "seq2seq"), ("Named objects (OR of the atoms)", "objects"),
@@ -101,7 +101,7 @@ def score_split(split: str, commands: Sequence, checkpoints: Path, planner, beam
     for name, tag in ROWS:
         if tag is None:
             rep = evaluate(commands, planner=planner, max_len=RANDOM_BUDGET, seed=0)
-        elif tag in ("truth", "objects"):
+        elif tag in GOLD:
             rep = evaluate(commands, planner=planner, gold=tag)
         else:
             path = checkpoint_path(checkpoints, tag, split)
@@ -243,7 +243,7 @@ def results(out: str | Path = "docs/results.md", planner: str | None = "checkpoi
         print(f"\n## {title}: {paths[s]} ({len(cmds)} commands, {n_envs} environments)\n")
         print(table + "\n\nPer class, Exec / Exact:\n\n" + classes)
         tags = ", ".join(f"`{checkpoint_path(checkpoints, t, s).name}`"
-                         for _, t in ROWS if t not in (None, "objects", "truth"))
+                         for _, t in ROWS if t is not None and t not in GOLD)
         md += [f"## {title}", "",
                f"`{paths[s]}`: {len(cmds)} commands, {n_envs} environments; checkpoints "
                f"{tags} in `{checkpoints}`.", "", table, ""]

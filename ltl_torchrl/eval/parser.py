@@ -118,14 +118,15 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> dict:
     torch.set_num_threads(1)
-    if bool(args.checkpoint) + bool(args.random) + bool(args.truth) + bool(args.objects) != 1:
+    gold = [g for g in GOLD if getattr(args, g)]  # the --truth / --objects flags
+    if bool(args.checkpoint) + bool(args.random) + len(gold) != 1:
         raise ValueError("give one of --checkpoint PATH, --random, --truth, --objects")
     commands = load_commands(args.split, require_formula=True)
     parser, agent = _load_model(args.checkpoint) if args.checkpoint else (None, None)
     planner = load_planner(args.planner) if args.planner and agent is None else None
     report = evaluate(commands, parser=parser, agent=agent, planner=planner,
                       decode=args.decode, beam=args.beam, max_len=args.max_len, seed=args.seed,
-                      gold="truth" if args.truth else "objects" if args.objects else None)
+                      gold=gold[0] if gold else None)
     report.update(split=args.split, checkpoint=args.checkpoint, planner=args.planner)
     if args.json:
         print(json.dumps(report, indent=2, sort_keys=True))

@@ -433,9 +433,10 @@ def imitate(cfg: Config, net: CompositionalPlanner, optim, update, progress: Pro
     loss_fn = PlannerImitation(net, cfg.loss.gamma, cfg.imitation.critic_coeff)
     total = imitation_epochs(cfg)
     dagger_path = directory / "dagger.pt"
-    dagger = initial_rows(cfg, demos)  # the labelled executions so far
     if progress.imitation_epoch > cfg.imitation.epochs and dagger_path.is_file():
-        dagger = load_checkpoint(dagger_path, kind="planner_dagger")["rows"]
+        dagger = load_checkpoint(dagger_path, kind="planner_dagger")["rows"]  # init rows included
+    else:
+        dagger = initial_rows(cfg, demos)  # the labelled executions so far (None: none yet)
     while progress.imitation_epoch < total:
         t0 = time.perf_counter()
         after = progress.imitation_epoch - cfg.imitation.epochs  # DAgger epochs done
