@@ -23,12 +23,15 @@ test: $(STAMP)
 run: $(STAMP)
 	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.trainer
 
-# From scratch, planner included: the planner (oracle demos, imitation, 8 window-expert DAgger rounds;
-# ~2 h), then the pipeline against it
-# (dataset, IML + generator, eval, report). Everything goes to runs/reproduce*.
+# From scratch, planner included: the 64-unit planner (oracle demos, imitation, 8 window-expert
+# DAgger rounds; ~2 h), the wide planner taught from its DAgger data (~70 min), then the pipeline
+# against it (dataset, IML + generator, eval, report). Everything goes to runs/reproduce*.
 reproduce: $(STAMP)
 	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.trainer --config-name planner \
-		run.name=reproduce-planner run.export=runs/reproduce/planner.pt
+		run.name=reproduce-planner run.export=runs/reproduce/planner-narrow.pt
+	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.trainer --config-name planner_wide \
+		dagger.init=runs/reproduce-planner/dagger.pt \
+		run.name=reproduce-planner-wide run.export=runs/reproduce/planner.pt
 	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.trainer name=reproduce \
 		parser.weak.planner=runs/reproduce/planner.pt eval.planner=runs/reproduce/planner.pt \
 		parser.run.name=reproduce-parser parser.run.export=runs/reproduce/parser-iml-gen.pt \

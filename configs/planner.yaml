@@ -1,6 +1,8 @@
 # Planner pretraining (SPEC §4): python -m ltl_torchrl.trainer --config-name planner
-# Defaults: the recipe of checkpoints/planner.pt (session 7): a memory of the cells seen, 10 epochs of
-# imitation of the oracle, then 8 DAgger rounds taught by the window-limited expert (~2 h on 2 cores).
+# Defaults: the recipe of checkpoints/planner-narrow.pt (session 7; released until session 10): a memory
+# of the cells seen, 10 epochs of imitation of the oracle, then 8 DAgger rounds taught by the
+# window-limited expert (~2 h on 2 cores). Its runs/planner/dagger.pt then teaches the released
+# checkpoints/planner.pt: --config-name planner_wide.
 # checkpoints/planner-nomemory.pt: model.memory_hidden=0 dagger.rounds=0 (imitation only, 37 min).
 # Every value of the schema (ltl_torchrl/trainer/planner.py: Config) is named here once.
 # Released settings (Kuo et al.) differ where marked `released:`; docs/planner.md says why.
@@ -36,6 +38,7 @@ model:
   out_state: 32
   detach_state: false
   memory_hidden: 64  # > 0: also read the memory of the cells seen so far (beyond SPEC §4; docs/planner.md)
+  init: ""  # a planner file (another run's run.export) whose weights start the run; same sizes
 
 collector:
   kind: single
@@ -85,7 +88,7 @@ optim:
 
 train:
   total_frames: 5000000
-  max_minutes: 0  # A2C/PPO budget after imitation (resumes count); 0: none, as checkpoints/planner.pt
+  max_minutes: 0  # A2C/PPO budget after imitation (resumes count); 0: none, as checkpoints/planner.pt and planner-narrow.pt
                   # (fine-tuning measured neutral to harmful, docs/planner.md); RL only: 42
   minibatches: 16  # 16 updates of 128 frames per 2048-frame batch (released: 1 update)
   epochs: 2  # passes over each batch (checkpoints/planner-a2c.pt: 1)
@@ -109,4 +112,4 @@ run:
   name: planner
   checkpoint_interval: 10
   resume: true
-  export: checkpoints/planner.pt
+  export: checkpoints/planner-narrow.pt

@@ -42,13 +42,14 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 from tensordict import TensorDict, TensorDictBase
+from torch import Tensor
 
 from ltl_torchrl.collectors.factory import CollectorConfig, make_collector
 from ltl_torchrl.envs.formula_tensors import FORMULA_KEY
 from ltl_torchrl.envs.maps import Map
 from ltl_torchrl.losses.a2c import LOSS_KEYS, A2CConfig, PlannerA2C
 from ltl_torchrl.losses.imitation import IMITATION_KEYS, PlannerImitation, length_batches
-from ltl_torchrl.models.planner import CompositionalPlanner, PlannerConfig
+from ltl_torchrl.models.planner import CompositionalPlanner, PlannerConfig, load_planner
 from ltl_torchrl.trainer.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from ltl_torchrl.trainer.common import ConfigError, run_dir, save_config, setup
 from ltl_torchrl.trainer.loggers import LoggerConfig, log_executions, make_loggers
@@ -80,6 +81,7 @@ class ModelConfig:
     out_state: int = 32
     detach_state: bool = False
     memory_hidden: int = 0
+    init: str = ""  # a planner file (another run's run.export) whose weights start this run
 
     def planner(self) -> PlannerConfig:
         return PlannerConfig(obs_hidden=self.obs_hidden, rnn_hidden=self.rnn_hidden,
@@ -386,6 +388,18 @@ def oracle_demos(cfg: Config, directory: Path) -> TensorDict:
     return demos
 
 
+def initial_weights(init: str, planner_cfg: PlannerConfig) -> dict[str, Tensor]:
+    """The weights of the planner file ``model.init``, which must have this run's architecture
+    (fine-tuning a released planner, e.g. with more DAgger rounds)."""
+    path = Path(init).expanduser()
+    if not path.is_file():
+        raise ConfigError(f"model.init={init}: no such file (a planner file, a run's run.export)")
+    try:
+        return load_planner(path, expected=planner_cfg).state_dict()
+    except (ValueError, RuntimeError) as err:
+        raise ConfigError(f"model.init={init}: {err} (set model.* to its sizes)") from None
+
+
 def initial_rows(cfg: Config, demos: TensorDict) -> TensorDict | None:
     """The labelled executions of ``dagger.init`` (another run's ``dagger.pt``), as round -1:
     behaviour cloning trains on them beside the demonstrations and no round drops them."""
@@ -481,6 +495,7 @@ def run(cfg: Config) -> dict[str, Any]:
     if cfg.env.shaping_gamma is None:  # the shaping's discount is the learner's
         env = dataclasses.replace(cfg.env, shaping_gamma=cfg.loss.gamma)
         cfg = dataclasses.replace(cfg, env=env)
+    check_export(cfg)
     setup(cfg.seed, cfg.threads)
     directory = run_dir(cfg.run.root, cfg.run.name)
     save_config(cfg, directory)
@@ -498,6 +513,8 @@ def run(cfg: Config) -> dict[str, Any]:
         progress = load_state(ckpt_path, net, optim)
         print(f"[planner] resumed from {ckpt_path} at iteration {progress.iteration}, "
               f"{progress.frames} frames", flush=True)
+    elif cfg.model.init:
+        net.load_state_dict(initial_weights(cfg.model.init, planner_cfg))
     items = heldout_items(cfg, directory)
     logger = make_loggers(cfg.logger, directory, cfg.run.name)
 
@@ -616,6 +633,54 @@ def run(cfg: Config) -> dict[str, Any]:
     if cfg.run.export:
         export(Path(cfg.run.export).expanduser().absolute(), net, cfg, summary)
     return summary
+
+
+def recipe_differences(cfg: Config, stored: dict[str, Any]) -> list[str]:
+    """The settings (``group.key``) in which ``cfg`` differs from the config ``stored`` beside
+    an exported planner: all but ``threads``, the ``run`` and ``logger`` groups and where
+    ``dagger.init``'s file lives (only whether there is one); keys added after that export
+    count as defaults."""
+    ours = OmegaConf.to_container(OmegaConf.structured(cfg))
+    default = OmegaConf.to_container(OmegaConf.structured(Config()))
+    differ = []
+    for group, values in ours.items():
+        if group in ("threads", "run", "logger"):
+            continue
+        theirs = stored.get(group, default[group])
+        if not isinstance(values, dict):
+            differ += [] if values == theirs else [group]
+            continue
+        for key, value in values.items():
+            other = theirs.get(key, default[group][key])
+            if (group, key) == ("dagger", "init"):
+                value, other = bool(value), bool(other)
+            differ += [] if value == other else [f"{group}.{key}"]
+    return differ
+
+
+def check_export(cfg: Config) -> None:
+    """Refuse, before training, a ``run.export`` that would overwrite a planner exported with
+    other settings (an experiment that forgot ``run.export=``); the same recipe may rewrite it.
+
+    Raises:
+        ConfigError: naming the path and the settings that differ.
+    """
+    if not cfg.run.export:
+        return
+    meta = Path(cfg.run.export).expanduser().with_suffix(".json")
+    if not meta.is_file():
+        return
+    try:
+        stored = json.loads(meta.read_text())["config"]
+    except (json.JSONDecodeError, KeyError, TypeError):
+        raise ConfigError(f"run.export={cfg.run.export}: {meta} is not an export's record "
+                          "(no config in it): export elsewhere or delete both files") from None
+    differ = recipe_differences(cfg, stored)
+    if differ:
+        raise ConfigError(
+            f"run.export={cfg.run.export} holds a planner made with other settings "
+            f"({', '.join(differ[:6])}{', ...' if len(differ) > 6 else ''}): export elsewhere "
+            "(run.export=PATH, or run.export= for none) or delete that file first")
 
 
 def export(path: Path, net: CompositionalPlanner, cfg: Config, summary: dict) -> None:

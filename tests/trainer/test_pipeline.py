@@ -121,44 +121,44 @@ def test_make_reproduce_commands_compose_to_valid_stage_configs():
     recipe = text.split("\nreproduce:")[1].split("\n\n")[0]
     commands = [shlex.split(line.split("-m ltl_torchrl.trainer", 1)[1])
                 for line in recipe.splitlines() if "-m ltl_torchrl.trainer" in line]
-    assert len(commands) == 2
-    seen = {}
+    assert len(commands) == 3
+    seen = []
     for args in commands:
         name = "pipeline"
         if args[:1] == ["--config-name"]:
             name, args = args[1], args[2:]
         raw = _compose(name, args)
-        seen[raw.pop("stage")] = raw
-    planner = validate(seen["planner"], stage_module("planner").Config, "planner")
-    pipe = validate(seen["pipeline"], pipeline.Config, "pipeline")
+        seen.append((raw.pop("stage"), raw))
+    assert [stage for stage, _ in seen] == ["planner", "planner", "pipeline"]
+    narrow, wide = (validate(raw, stage_module("planner").Config, "planner")
+                    for _, raw in seen[:2])
+    assert wide.dagger.init == f"{narrow.run.root}/{narrow.run.name}/dagger.pt"
+    assert wide.model.rnn_hidden > narrow.model.rnn_hidden
+    pipe = validate(seen[2][1], pipeline.Config, "pipeline")
     data, parser, skip, ev, rep = pipeline.stage_configs(pipe)
-    assert parser["weak"]["planner"] == ev["planner"] == planner.run.export
+    assert parser["weak"]["planner"] == ev["planner"] == wide.run.export
     assert not skip and parser["method"] == "iml"
 
 
-def test_planner_yaml_is_the_recipe_of_the_committed_planner():
-    """`--config-name planner` with no overrides composes to the config recorded beside
-    `checkpoints/planner.pt` (all but the `run` group and the logger), so the documented
-    command is the one that made it."""
-    import dataclasses
+@pytest.mark.parametrize("config_name, released", [("planner", "planner-narrow"),
+                                                    ("planner_wide", "planner")])
+def test_planner_yamls_are_the_recipes_of_the_committed_planners(config_name, released):
+    """`--config-name planner` (resp. `planner_wide`) with no overrides composes to the config
+    recorded beside `checkpoints/planner-narrow.pt` (resp. `planner.pt`), all but the `run`
+    group, the logger and the path of the first stage's rows, so the documented commands are
+    the ones that made them (and may rewrite them: `check_export`)."""
     import json
 
-    from omegaconf import OmegaConf
-
     from ltl_torchrl.trainer.common import REPO_ROOT, validate
+    from ltl_torchrl.trainer.planner import recipe_differences
     from ltl_torchrl.trainer.stages import stage_module
 
-    raw = _compose("planner")
+    raw = _compose(config_name)
     raw.pop("stage")
     cfg = validate(raw, stage_module("planner").Config, "planner")
-    ours = OmegaConf.to_container(OmegaConf.structured(cfg))
-    ours["env"]["shaping_gamma"] = cfg.loss.gamma  # resolved at run time, as stored
-    stored = json.loads((REPO_ROOT / "checkpoints" / "planner.json").read_text())["config"]
-    default = OmegaConf.to_container(OmegaConf.structured(type(cfg)()))
-    for group in dataclasses.asdict(cfg):
-        if group not in ("run", "logger"):
-            # keys added after the export (e.g. dagger.init) hold their default: off
-            if isinstance(ours[group], dict):
-                stored[group] |= {k: default[group][k] for k in ours[group].keys() - stored[group]}
-            assert ours[group] == stored[group], group
-    assert cfg.run.export == "checkpoints/planner.pt"
+    cfg.env.shaping_gamma = cfg.loss.gamma  # resolved at run time, as stored
+    stored = json.loads((REPO_ROOT / "checkpoints" / f"{released}.json").read_text())["config"]
+    assert recipe_differences(cfg, stored) == []
+    cfg.dagger.samples += 1
+    assert recipe_differences(cfg, stored) == ["dagger.samples"]
+    assert cfg.run.export == f"checkpoints/{released}.pt"

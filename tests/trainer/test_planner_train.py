@@ -208,6 +208,45 @@ def test_dagger_init_starts_the_aggregate_with_another_runs_rows(tmp_path):
         run(tiny(tmp_path, "none", **bc, **{"dagger.init": str(tmp_path / "nope.pt")}))
 
 
+def test_model_init_starts_from_another_runs_planner_file(tmp_path):
+    """``model.init`` loads a released planner file's weights before training (a run with
+    nothing to train exports them unchanged; without it the weights are fresh); a missing file
+    or one of other sizes is one ConfigError naming the setting."""
+    from ltl_torchrl.models.planner import load_planner
+
+    idle = {"train.total_frames": 0}
+    teacher = str(tmp_path / "teacher.pt")
+    run(tiny(tmp_path, "teacher", **{"run.export": teacher}))  # 2 A2C iterations
+    run(tiny(tmp_path, "copy", **idle, **{"model.init": teacher,
+                                          "run.export": str(tmp_path / "copy.pt")}))
+    run(tiny(tmp_path, "fresh", **idle, **{"run.export": str(tmp_path / "fresh.pt")}))
+    weights = {name: torch.cat([p.flatten() for p in load_planner(tmp_path / f"{name}.pt")
+                                .parameters()]) for name in ("teacher", "copy", "fresh")}
+    assert torch.equal(weights["copy"], weights["teacher"])
+    assert not torch.equal(weights["fresh"], weights["teacher"])
+    with pytest.raises(ConfigError, match="model.init=.*set model"):
+        run(tiny(tmp_path, "wider", **idle, **{"model.init": teacher, "model.rnn_hidden": 96}))
+    with pytest.raises(ConfigError, match="model.init=.*no such file"):
+        run(tiny(tmp_path, "none", **idle, **{"model.init": str(tmp_path / "nope.pt")}))
+
+
+def test_export_over_a_planner_of_other_settings_is_refused_before_training(tmp_path):
+    """An experiment that forgets ``run.export=`` must not overwrite a released planner: a
+    run whose settings differ from those recorded beside the file stops before its run
+    directory exists, naming them; the same recipe rewrites it; an unreadable record is one
+    clear error too."""
+    path = str(tmp_path / "released.pt")
+    run(tiny(tmp_path, "first", **{"run.export": path}))
+    with pytest.raises(ConfigError, match=r"released.pt holds .*\(model.rnn_hidden\)"):
+        run(tiny(tmp_path, "experiment", **{"run.export": path, "model.rnn_hidden": 96}))
+    assert not (tmp_path / "experiment").exists()
+    run(tiny(tmp_path, "again", **{"run.export": path}))  # another name, the same recipe
+    assert load_checkpoint(Path(path), kind="planner_export")["config"]["run"]["name"] == "again"
+    Path(path).with_suffix(".json").write_text("{not json")
+    with pytest.raises(ConfigError, match="released.json is not an export's record"):
+        run(tiny(tmp_path, "broken", **{"run.export": path}))
+
+
 def test_bad_configs_fail_before_training(tmp_path):
     with pytest.raises(ConfigError, match="imitation.epochs"):
         run(tiny(tmp_path, **{"imitation.epochs": -1}))
