@@ -3,7 +3,8 @@
 # of the cells seen, 10 epochs of imitation of the oracle, then 8 DAgger rounds taught by the
 # window-limited expert (~2 h on 2 cores). Its runs/planner/dagger.pt then teaches the released
 # checkpoints/planner.pt: --config-name planner_wide.
-# checkpoints/planner-nomemory.pt: model.memory_hidden=0 dagger.rounds=0 (imitation only, 37 min).
+# checkpoints/planner-nomemory.pt: model.memory_hidden=0 dagger.rounds=0 run.export=checkpoints/planner-nomemory.pt
+# (imitation only, 37 min).
 # Every value of the schema (ltl_torchrl/trainer/planner.py: Config) is named here once.
 # Released settings (Kuo et al.) differ where marked `released:`; docs/planner.md says why.
 defaults:
