@@ -125,8 +125,25 @@ def _aggregate(rows: list[dict]) -> dict:
     return out
 
 
-def format_table(reports: dict[str, dict], classes: bool = False) -> str:
-    """A markdown table (percent) of ``{row name: score_predictions(...)}``."""
+def spread(overalls: Sequence[dict]) -> dict:
+    """Mean, sample standard deviation, min and max of each metric over several runs' overall
+    aggregates (seeds of one recipe): ``{metric: {"mean", "sd", "min", "max"}}``, with
+    ``runs``. A metric missing from any run is left out; one run has ``sd`` 0."""
+    out: dict = {"runs": len(overalls)}
+    for m in METRICS:
+        values = [o[m] for o in overalls if m in o]
+        if not values or len(values) < len(overalls):
+            continue
+        mean = sum(values) / len(values)
+        var = sum((v - mean) ** 2 for v in values) / max(len(values) - 1, 1)
+        out[m] = {"mean": mean, "sd": var ** 0.5, "min": min(values), "max": max(values)}
+    return out
+
+
+def format_table(reports: dict[str, dict], classes: bool = False,
+                 runs: dict | None = None) -> str:
+    """A markdown table (percent) of ``{row name: score_predictions(...)}``; ``runs`` (a
+    :func:`spread`) adds a last row of mean ± sd over the rows."""
     head = "| | " + " | ".join(m.capitalize() for m in METRICS) + " |"
     lines = [head, "|---|" + "---:|" * len(METRICS)]
 
@@ -138,4 +155,8 @@ def format_table(reports: dict[str, dict], classes: bool = False) -> str:
         lines.append(row(name, rep["overall"]))
         if classes:
             lines += [row(f"{name} · {cls}", agg) for cls, agg in rep["by_class"].items()]
+    if runs is not None:
+        cells = [f"{100 * runs[m]['mean']:.1f} ± {100 * runs[m]['sd']:.1f}" if m in runs
+                 else "–" for m in METRICS]
+        lines.append(f"| mean ± sd of {runs['runs']} runs | " + " | ".join(cells) + " |")
     return "\n".join(lines)

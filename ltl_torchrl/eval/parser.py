@@ -6,6 +6,7 @@
     python -m ltl_torchrl.eval parser --truth --split data/machine/test.jsonl --planner P
     python -m ltl_torchrl.eval parser --objects --split data/machine/test.jsonl [--planner P]
     python -m ltl_torchrl.eval parser --checkpoint checkpoints/parser-seq2seq.pt --split ...
+    python -m ltl_torchrl.eval parser --checkpoint runs/a.pt runs/b.pt ... --split ... [--planner P]
 
 A parser checkpoint is decoded with masked beam search (``--decode``, ``--beam``) and scored
 by Exec / Seq / Exact (+ Plan with ``--planner``); ``--random`` scores uniformly drawn valid
@@ -13,7 +14,9 @@ formulas (the Random baseline), ``--truth`` the true formulas (Plan's ceiling fo
 ``--objects`` the disjunction of the true formula's atoms ("reach one of the named objects":
 what Exec alone rewards, with no temporal meaning);
 a seq2seq checkpoint (the end-to-end baseline) is run greedily on every demo map and scored by
-Plan. Errors print one line and exit 2.
+Plan. Several checkpoints (seeds of one recipe) are scored one by one, and a last row gives
+the mean ± sd of each metric over them (``--json``: ``{"runs": [...], "spread": {...}}``).
+Errors print one line and exit 2.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ import torch
 
 from ltl_torchrl.data import DatasetError, load_commands
 from ltl_torchrl.envs.formula_mask import FormulaMask, random_formulas
-from ltl_torchrl.eval.metrics import format_table, plan_only, score_predictions
+from ltl_torchrl.eval.metrics import format_table, plan_only, score_predictions, spread
 from ltl_torchrl.ltl import Atom, Formula, Vocabulary, disj
 from ltl_torchrl.models import Parser, load_planner
 from ltl_torchrl.models.seq2seq import Seq2SeqAgent
@@ -88,7 +91,10 @@ def evaluate(commands: Sequence, *, parser: Parser | None = None,
     return report
 
 
-def _load_model(path: str):
+def _load_model(path: str | None):
+    """``(parser, None)``, ``(None, seq2seq agent)``, or ``(None, None)`` for no path."""
+    if path is None:
+        return None, None
     payload = load_checkpoint(path)
     kind = payload.get("kind")
     if kind == "parser":
@@ -99,7 +105,8 @@ def _load_model(path: str):
 
 
 def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    p.add_argument("--checkpoint", help="parser or seq2seq checkpoint (omit with --random)")
+    p.add_argument("--checkpoint", nargs="+", metavar="PATH",
+                   help="parser or seq2seq checkpoint(s); several: each, then mean ± sd")
     p.add_argument("--random", action="store_true", help="score the Random baseline")
     p.add_argument("--truth", action="store_true",
                    help="score the true formulas (Plan: the planner's ceiling)")
@@ -122,19 +129,30 @@ def run(args: argparse.Namespace) -> dict:
     if bool(args.checkpoint) + bool(args.random) + len(gold) != 1:
         raise ValueError("give one of --checkpoint PATH, --random, --truth, --objects")
     commands = load_commands(args.split, require_formula=True)
-    parser, agent = _load_model(args.checkpoint) if args.checkpoint else (None, None)
-    planner = load_planner(args.planner) if args.planner and agent is None else None
-    report = evaluate(commands, parser=parser, agent=agent, planner=planner,
-                      decode=args.decode, beam=args.beam, max_len=args.max_len, seed=args.seed,
-                      gold=gold[0] if gold else None)
-    report.update(split=args.split, checkpoint=args.checkpoint, planner=args.planner)
+    models = [_load_model(path) for path in args.checkpoint or [None]]  # all load, or none runs
+    planner = (load_planner(args.planner)
+               if args.planner and any(agent is None for _, agent in models) else None)
+    reports = []
+    for path, (parser, agent) in zip(args.checkpoint or [None], models, strict=True):
+        report = evaluate(commands, parser=parser, agent=agent,
+                          planner=planner if agent is None else None, decode=args.decode,
+                          beam=args.beam, max_len=args.max_len, seed=args.seed,
+                          gold=gold[0] if gold else None)
+        report.update(split=args.split, checkpoint=path, planner=args.planner)
+        reports.append(report)
+    several = len(reports) > 1
+    runs = spread([r["overall"] for r in reports]) if several else None
+    out = {"runs": reports, "spread": runs} if several else report
     if args.json:
-        print(json.dumps(report, indent=2, sort_keys=True))
+        print(json.dumps(out, indent=2, sort_keys=True))
     else:
-        print(format_table({report["model"]: report}, classes=args.classes))
-        print(f"{len(commands)} commands from {args.split} in {report['seconds']:.1f} s"
+        names = {(f"{i}. {r['checkpoint']}" if several else r["model"]): r
+                 for i, r in enumerate(reports, 1)}
+        print(format_table(names, classes=args.classes, runs=runs))
+        seconds = sum(r["seconds"] for r in reports)
+        print(f"{len(commands)} commands from {args.split} in {seconds:.1f} s"
               + (f"; Plan with {args.planner}" if planner is not None else ""))
-    return report
+    return out
 
 
 def main(args: argparse.Namespace | Sequence[str] | None = None) -> int:

@@ -14,6 +14,7 @@ from ltl_torchrl.eval.metrics import (
     satisfies_true,
     score_predictions,
     seq_f1,
+    spread,
 )
 from ltl_torchrl.eval.parser import random_predictions
 from ltl_torchrl.ltl import parse
@@ -102,3 +103,16 @@ def test_plan_only_and_random_baseline():
     preds = random_predictions(50, max_len=6, seed=0)
     assert all(p.size <= 6 for p in preds) and len(set(preds)) > 10
     assert random_predictions(5, seed=1) == random_predictions(5, seed=1)
+
+
+def test_spread_over_runs():
+    runs = [{"n": 10, "exec": 0.9, "exact": 0.1, "plan": 0.5},
+            {"n": 10, "exec": 0.7, "exact": 0.3},  # no plan: left out of the spread
+            {"n": 10, "exec": 0.8, "exact": 0.2, "plan": 0.4}]
+    s = spread(runs)
+    assert s["runs"] == 3 and "plan" not in s and "seq" not in s
+    assert s["exec"]["mean"] == pytest.approx(0.8) and s["exec"]["sd"] == pytest.approx(0.1)
+    assert (s["exact"]["min"], s["exact"]["max"]) == (0.1, 0.3)
+    assert spread(runs[:1])["exec"]["sd"] == 0.0
+    table = format_table({f"r{i}": {"overall": r} for i, r in enumerate(runs)}, runs=s)
+    assert table.splitlines()[-1].startswith("| mean ± sd of 3 runs | 80.0 ± 10.0 | – |")

@@ -97,6 +97,16 @@ def test_eval_cli_scores_the_checkpoint(trained, data_dir, capsys):
     assert report["overall"]["n"] == N and report["overall"]["exact"] >= 0.75  # beam, not greedy
     assert set(report["by_class"]) <= {"guarantee", "safety", "obligation", "recurrence",
                                        "persistence", "reactivity"}
+    ckpt = str(out / "parser.pt")  # several checkpoints (seeds): each, then mean ± sd
+    assert eval_parser.main(["--checkpoint", ckpt, ckpt, "--split", split, "--json"]) == 0
+    both = json.loads(capsys.readouterr().out)
+    assert [r["checkpoint"] for r in both["runs"]] == [ckpt, ckpt]
+    assert both["spread"]["runs"] == 2 and both["spread"]["exact"]["sd"] == 0.0
+    assert both["spread"]["exact"]["mean"] == pytest.approx(report["overall"]["exact"])
+    assert eval_parser.main(["--checkpoint", ckpt, ckpt, "--split", split]) == 0
+    assert "| mean ± sd of 2 runs |" in capsys.readouterr().out
+    assert eval_parser.main(["--checkpoint", ckpt, str(out / "none.pt"), "--split", split]) == 2
+    assert "none.pt" in capsys.readouterr().err
     assert eval_parser.main(["--random", "--split", split]) == 0
     assert f"random (n={N})" in capsys.readouterr().out
     assert eval_parser.main(["--truth", "--split", split, "--json"]) == 0
