@@ -129,11 +129,12 @@ def run(args: argparse.Namespace) -> dict:
     if bool(args.checkpoint) + bool(args.random) + len(gold) != 1:
         raise ValueError("give one of --checkpoint PATH, --random, --truth, --objects")
     commands = load_commands(args.split, require_formula=True)
-    models = [_load_model(path) for path in args.checkpoint or [None]]  # all load, or none runs
+    paths = args.checkpoint or [None]
+    models = [_load_model(path) for path in paths]  # a bad path fails before any scoring
     planner = (load_planner(args.planner)
                if args.planner and any(agent is None for _, agent in models) else None)
     reports = []
-    for path, (parser, agent) in zip(args.checkpoint or [None], models, strict=True):
+    for path, (parser, agent) in zip(paths, models, strict=True):
         report = evaluate(commands, parser=parser, agent=agent,
                           planner=planner if agent is None else None, decode=args.decode,
                           beam=args.beam, max_len=args.max_len, seed=args.seed,
