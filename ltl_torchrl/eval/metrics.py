@@ -21,6 +21,7 @@ True
 
 from __future__ import annotations
 
+import statistics
 from collections import Counter
 from collections.abc import Sequence
 from functools import lru_cache
@@ -134,9 +135,9 @@ def spread(overalls: Sequence[dict]) -> dict:
         values = [o[m] for o in overalls if m in o]
         if not values or len(values) < len(overalls):
             continue
-        mean = sum(values) / len(values)
-        var = sum((v - mean) ** 2 for v in values) / max(len(values) - 1, 1)
-        out[m] = {"mean": mean, "sd": var ** 0.5, "min": min(values), "max": max(values)}
+        sd = statistics.stdev(values) if len(values) > 1 else 0.0
+        out[m] = {"mean": statistics.fmean(values), "sd": sd, "min": min(values),
+                  "max": max(values)}
     return out
 
 
