@@ -66,6 +66,7 @@ imitation:  # behaviour cloning of oracle demonstrations before A2C/PPO (docs/pl
   lr: 1.0e-3  # then optim.lr for A2C/PPO
   max_grad_norm: 5.0
   critic_coeff: 0.5
+  labels: demo  # demo: the oracle's actions | expert: the demonstrations relabelled by dagger.expert
 
 dagger:  # after behaviour cloning: the planner executes, the teacher (dagger.expert) labels its states
   rounds: 8  # 0: behaviour cloning only

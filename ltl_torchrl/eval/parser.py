@@ -59,10 +59,12 @@ GOLD = {"truth": ("true formulas", lambda f: f), "objects": ("named objects", na
 def evaluate(commands: Sequence, *, parser: Parser | None = None,
              agent: Seq2SeqAgent | None = None, planner=None, decode: str = "beam",
              beam: int = 10, max_len: int | None = None, seed: int = 0,
-             gold: str | None = None) -> dict:
+             gold: str | None = None, length_penalty: float = 0.0, coverage: float = 0.0
+             ) -> dict:
     """The report of one model (``parser``), the seq2seq ``agent``, formulas made from the gold
     ones (``gold="truth"``: the true formulas, the planner's ceiling for Plan; ``"objects"``:
-    their :func:`named_objects`), or Random (none of these)."""
+    their :func:`named_objects`), or Random (none of these). ``length_penalty`` and
+    ``coverage`` rescore the parser's beam (``AttnDecoder.beam_search``)."""
     start = time.perf_counter()
     if agent is not None:
         rows = [(c, d) for c in commands for d in c.demos]
@@ -79,7 +81,8 @@ def evaluate(commands: Sequence, *, parser: Parser | None = None,
             preds = [make(c.parsed) for c in commands]
         elif parser is not None:
             preds = parser.parse([c.sentence for c in commands], mode=decode, width=beam,
-                                 max_len=max_len)
+                                 max_len=max_len, length_penalty=length_penalty,
+                                 coverage=coverage)
             name = f"parser ({decode}{f' {beam}' if decode == 'beam' else ''})"
         else:
             preds = random_predictions(len(commands), max_len or 20, seed)
@@ -116,6 +119,10 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--planner", help="planner checkpoint, for Plan (parser and Random)")
     p.add_argument("--decode", default="beam", choices=("beam", "greedy"))
     p.add_argument("--beam", type=int, default=10)
+    p.add_argument("--length-penalty", type=float, default=0.0, metavar="ALPHA",
+                   help="rescore the beam by GNMT's length penalty (0: off)")
+    p.add_argument("--coverage", type=float, default=0.0, metavar="BETA",
+                   help="rescore the beam by GNMT's attention coverage penalty (0: off)")
     p.add_argument("--max-len", type=int, default=None, help="formula length budget")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--classes", action="store_true", help="table rows per class too")
@@ -138,7 +145,8 @@ def run(args: argparse.Namespace) -> dict:
         report = evaluate(commands, parser=parser, agent=agent,
                           planner=planner if agent is None else None, decode=args.decode,
                           beam=args.beam, max_len=args.max_len, seed=args.seed,
-                          gold=gold[0] if gold else None)
+                          gold=gold[0] if gold else None,
+                          length_penalty=args.length_penalty, coverage=args.coverage)
         report.update(split=args.split, checkpoint=path, planner=args.planner)
         reports.append(report)
     several = len(reports) > 1

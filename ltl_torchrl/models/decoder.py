@@ -91,15 +91,15 @@ class AttnDecoder(nn.Module):
         return Context(enc.memory, self.key(enc.memory), enc.mask, h, torch.zeros_like(h))
 
     def step(self, prev: Tensor, h: Tensor, c: Tensor, ctx: Context
-             ) -> tuple[Tensor, Tensor, Tensor]:
-        """``prev [N]`` ids -> ``(logits [N, V], h, c)``."""
+             ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """``prev [N]`` ids -> ``(logits [N, V], h, c, attention [N, T])``."""
         emb = self.embed(prev)  # [N, E]
         energy = self.energy(torch.tanh(self.query(h[-1])[:, None] + ctx.keys)).squeeze(-1)
         alpha = energy.masked_fill(~ctx.mask, float("-inf")).softmax(-1)  # [N, T]
         context = torch.bmm(alpha[:, None], ctx.memory)[:, 0]  # [N, M]
         out, (h, c) = self.rnn(torch.cat([emb, context], -1)[:, None], (h, c))
         logits = self.out(self.drop(torch.cat([emb, out[:, 0], context], -1)))
-        return logits, h, c
+        return logits, h, c, alpha
 
     # ---- teacher forcing --------------------------------------------------------------
     def forward(self, enc: Encoded | Context, targets: Tensor) -> Tensor:
@@ -109,7 +109,7 @@ class AttnDecoder(nn.Module):
         prev = torch.full_like(targets[:, 0], BOS)
         logits = []
         for t in range(targets.shape[1]):
-            step_logits, h, c = self.step(prev, h, c, ctx)
+            step_logits, h, c, _ = self.step(prev, h, c, ctx)
             logits.append(step_logits)
             prev = targets[:, t]
         return torch.stack(logits, 1)
@@ -135,7 +135,7 @@ class AttnDecoder(nn.Module):
         total = torch.zeros(n, device=dev)
         out = torch.full((n, constraint.max_steps), PAD, dtype=torch.int64, device=dev)
         for s in range(constraint.max_steps):
-            logits, h, c = self.step(prev, h, c, ctx)
+            logits, h, c, _ = self.step(prev, h, c, ctx)
             allowed = constraint.allowed(state)
             logp = masked_log_softmax(logits, allowed)
             if greedy:
@@ -154,10 +154,17 @@ class AttnDecoder(nn.Module):
                 break
         return Decoded(out, total)
 
-    def beam_search(self, enc: Encoded | Context, constraint, width: int = 10
+    def beam_search(self, enc: Encoded | Context, constraint, width: int = 10,
+                    length_penalty: float = 0.0, coverage: float = 0.0
                     ) -> tuple[Tensor, Tensor]:
         """``(tokens [N, W, S], scores [N, W])``, best first; ``scores`` are sums of masked
-        log-probabilities (``-inf`` for slots no valid hypothesis filled)."""
+        log-probabilities (``-inf`` for slots no valid hypothesis filled).
+
+        GNMT's rescoring of the final beam (Wu et al. 2016) when ``length_penalty`` α or
+        ``coverage`` β is set: ``score / ((5 + |y|) / 6) ** α + β Σ_j log min(1, a_j)``, with
+        ``|y|`` the tokens up to EOS and ``a_j`` the attention word ``j`` received over them;
+        longer parses, and parses that attend to every word, rank higher.
+        """
         ctx = (enc if isinstance(enc, Context) else self.context(enc)).repeat(width)
         n, dev, V = ctx.memory.shape[0], ctx.memory.device, self.vocab_size
         N = n // width
@@ -166,19 +173,28 @@ class AttnDecoder(nn.Module):
         state, h, c = constraint.start(n, dev), ctx.h, ctx.c
         prev = torch.full((n,), BOS, dtype=torch.int64, device=dev)
         hist = torch.full((n, constraint.max_steps), PAD, dtype=torch.int64, device=dev)
+        cover = torch.zeros(ctx.mask.shape, device=dev)  # [n, T] attention received so far
         base = torch.arange(N, device=dev)[:, None] * width
         for s in range(constraint.max_steps):
-            logits, h, c = self.step(prev, h, c, ctx)
+            logits, h, c, attn = self.step(prev, h, c, ctx)
             alive = torch.isfinite(scores).reshape(n, 1)
+            cover = cover + attn * (alive & ~state.done[:, None])
             allowed = torch.where(alive, constraint.allowed(state), constraint.pad_only)
             cand = scores.reshape(n, 1) + masked_log_softmax(logits, allowed)  # [n, V]
             scores, idx = cand.reshape(N, width * V).topk(width, -1)  # [N, W]
             rows = (base + idx // V).reshape(n)
             tok = (idx % V).reshape(n)
-            h, c, state, hist = h[:, rows], c[:, rows], state.index(rows), hist[rows]
+            h, c, state, hist, cover = h[:, rows], c[:, rows], state.index(rows), hist[rows], \
+                cover[rows]
             hist[:, s] = tok
             state = constraint.advance(state, tok)
             prev = tok
             if bool((state.done | ~torch.isfinite(scores).reshape(n)).all()):
                 break
-        return hist.reshape(N, width, -1), scores
+        hist = hist.reshape(N, width, -1)
+        if length_penalty or coverage:
+            lp = ((5.0 + (hist != PAD).sum(-1)) / 6.0) ** length_penalty
+            cp = cover.clamp(1e-6, 1.0).log().masked_fill(~ctx.mask, 0.0).sum(-1)
+            scores, order = (scores / lp + coverage * cp.reshape(N, width)).sort(-1, True)
+            hist = hist.gather(1, order[..., None].expand_as(hist))
+        return hist, scores

@@ -123,15 +123,19 @@ class Parser(WordModelCheckpoint, nn.Module):
     def greedy(self, enc: Encoded, max_len: int | None = None) -> Decoded:
         return self.decoder.sample(enc, self.mask(max_len), greedy=True)
 
-    def beam(self, enc: Encoded, max_len: int | None = None, width: int = 10
-             ) -> tuple[Tensor, Tensor]:
-        """``(tokens [N, W, max_len + 1], scores [N, W])``, best first."""
-        return self.decoder.beam_search(enc, self.mask(max_len), width)
+    def beam(self, enc: Encoded, max_len: int | None = None, width: int = 10,
+             length_penalty: float = 0.0, coverage: float = 0.0) -> tuple[Tensor, Tensor]:
+        """``(tokens [N, W, max_len + 1], scores [N, W])``, best first (the two penalties:
+        :meth:`AttnDecoder.beam_search`)."""
+        return self.decoder.beam_search(enc, self.mask(max_len), width, length_penalty,
+                                        coverage)
 
     @torch.no_grad()
     def parse(self, sentences: Sequence[str], mode: str = "beam", width: int = 10,
-              max_len: int | None = None, batch_size: int = 256) -> list[Formula]:
-        """One formula per sentence (``mode``: ``beam``, ``greedy`` or ``sample``)."""
+              max_len: int | None = None, batch_size: int = 256, length_penalty: float = 0.0,
+              coverage: float = 0.0) -> list[Formula]:
+        """One formula per sentence (``mode``: ``beam``, ``greedy`` or ``sample``; the beam's
+        ``length_penalty`` α and ``coverage`` β: :meth:`AttnDecoder.beam_search`)."""
         was = self.training
         self.eval()
         out: list[Formula] = []
@@ -139,7 +143,7 @@ class Parser(WordModelCheckpoint, nn.Module):
             for i in range(0, len(sentences), batch_size):
                 enc = self.encode(*self.tokenize(sentences[i: i + batch_size]))
                 if mode == "beam":
-                    ids = self.beam(enc, max_len, width)[0][:, 0]
+                    ids = self.beam(enc, max_len, width, length_penalty, coverage)[0][:, 0]
                 elif mode in ("greedy", "sample"):
                     dec = self.greedy(enc, max_len) if mode == "greedy" else self.sample(
                         enc, 1, max_len)

@@ -7,6 +7,7 @@ losses in :mod:`ltl_torchrl.losses.a2c` and :mod:`ltl_torchrl.losses.imitation`)
 
     for epoch in imitation.epochs:              # behaviour cloning (0 epochs: RL only)
         for batch in length_batches(demos):     # oracle demonstrations, similar lengths
+                                                #   (imitation.labels=expert: relabelled)
             update(PlannerImitation(batch))     # teacher-forced NLL + critic regression
     for round in dagger.rounds:                 # DAgger: the planner executes, the oracle
         data += dagger_rows(net, demos[subset]) #   labels every state it visits, and
@@ -45,10 +46,12 @@ from tensordict import TensorDict, TensorDictBase
 from torch import Tensor
 
 from ltl_torchrl.collectors.factory import CollectorConfig, make_collector
+from ltl_torchrl.data.oracle import TransitionCache
 from ltl_torchrl.envs.formula_tensors import FORMULA_KEY
 from ltl_torchrl.envs.maps import Map
 from ltl_torchrl.losses.a2c import LOSS_KEYS, A2CConfig, PlannerA2C
 from ltl_torchrl.losses.imitation import IMITATION_KEYS, PlannerImitation, length_batches
+from ltl_torchrl.ltl import parse
 from ltl_torchrl.models.planner import CompositionalPlanner, PlannerConfig, load_planner
 from ltl_torchrl.trainer.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from ltl_torchrl.trainer.common import ConfigError, run_dir, save_config, setup
@@ -58,6 +61,7 @@ from ltl_torchrl.trainer.planner_utils import (
     EvalItem,
     dagger_rows,
     env_factory,
+    expert_labels,
     make_actor_critic,
     make_demos,
     make_heldout_sets,
@@ -123,6 +127,7 @@ class ImitationConfig:
     lr: float = 1.0e-3  # learning rate of these steps (then optim.lr for A2C/PPO)
     max_grad_norm: float = 5.0  # gradient clipping of these steps
     critic_coeff: float = 0.5  # weight of the critic's regression on the demo returns
+    labels: str = "demo"  # demo: the oracle's actions | expert: relabelled by dagger.expert
 
 
 @dataclass
@@ -214,6 +219,9 @@ def check_config(cfg: Config) -> None:
             cfg.dagger.episodes < 1 or cfg.dagger.epochs < 1):
         raise ConfigError("dagger.rounds must be >= 0, and with rounds > 0 dagger.episodes and "
                           "dagger.epochs must be >= 1")
+    if cfg.imitation.labels not in ("demo", "expert"):
+        raise ConfigError(f"imitation.labels must be demo or expert, got "
+                          f"{cfg.imitation.labels!r}")
     if cfg.dagger.expert not in ("oracle", "belief") or cfg.dagger.samples < 1:
         raise ConfigError(f"dagger.expert must be oracle or belief (got {cfg.dagger.expert!r}) "
                           f"and dagger.samples >= 1 (got {cfg.dagger.samples})")
@@ -369,11 +377,16 @@ def show_executions(cfg: Config, net: CompositionalPlanner, items: list[EvalItem
 
 
 # ------------------------------------------------------------------------------ imitation
+def oracle_key(cfg: Config) -> dict[str, Any]:
+    """The settings that define the oracle demonstrations (their cache key)."""
+    return {"demos": cfg.imitation.demos, "seed": cfg.seed, "env": dataclasses.asdict(cfg.env),
+            "format": DEMOS_FORMAT}
+
+
 def oracle_demos(cfg: Config, directory: Path) -> TensorDict:
     """The ``imitation.demos`` demonstrations, cached in ``directory/demos.pt`` (made again when
     the settings that define them change)."""
-    key = {"demos": cfg.imitation.demos, "seed": cfg.seed, "env": dataclasses.asdict(cfg.env),
-           "format": DEMOS_FORMAT}
+    key = oracle_key(cfg)
     path = directory / "demos.pt"
     if path.is_file():
         cached = load_checkpoint(path, kind="planner_demos")
@@ -386,6 +399,37 @@ def oracle_demos(cfg: Config, directory: Path) -> TensorDict:
     save_checkpoint(path, {"kind": "planner_demos", "key": key, "demos": demos,
                            "seconds": seconds})
     return demos
+
+
+def relabelled_demos(cfg: Config, demos: TensorDict, directory: Path,
+                     chunk: int = 2048) -> TensorDict:
+    """``demos`` with the labels of ``dagger.expert`` along the same trajectories
+    (``imitation.labels=expert``): where the oracle walked to an object the window had not
+    shown, the window expert labels the moves that search for it. Cached chunk by chunk in
+    ``directory/relabelled.pt``, so an interrupted run resumes the labelling."""
+    d = cfg.dagger
+    key = {"demos": oracle_key(cfg), "expert": d.expert, "samples": d.samples,
+           "position": d.position, "chunk": chunk}
+    path = directory / "relabelled.pt"
+    parts: list[TensorDict] = []
+    if path.is_file():
+        cached = load_checkpoint(path, kind="planner_relabelled")
+        parts = cached["parts"] if cached["key"] == key else []
+    cache = TransitionCache()
+    t0 = time.perf_counter()
+    for lo in range(len(parts) * chunk, len(demos), chunk):
+        rows = demos[lo: lo + chunk]
+        formulas = [parse(f) for f in rows["formula_text"]]
+        optimal, distance = expert_labels(rows, formulas, d.expert, d.samples,
+                                          cfg.seed + 7919 + lo, cache, cfg.env.horizon,
+                                          d.position)
+        parts.append(TensorDict({"optimal": optimal, "distance": distance}, [len(rows)]))
+        save_checkpoint(path, {"kind": "planner_relabelled", "key": key, "parts": parts})
+        print(f"[planner] relabelled {lo + len(rows)}/{len(demos)} demonstrations "
+              f"({d.expert}) in {time.perf_counter() - t0:.0f} s", flush=True)
+    out = demos.clone()
+    out.update(torch.cat(parts))
+    return out
 
 
 def initial_weights(init: str, planner_cfg: PlannerConfig) -> dict[str, Tensor]:
@@ -444,6 +488,8 @@ def imitate(cfg: Config, net: CompositionalPlanner, optim, update, progress: Pro
     ``dagger.epochs`` of DAgger are done (each logged under ``imitation/``, evaluated on the
     held-out sets and checkpointed)."""
     demos = oracle_demos(cfg, directory)
+    if cfg.imitation.labels == "expert":
+        demos = relabelled_demos(cfg, demos, directory)
     loss_fn = PlannerImitation(net, cfg.loss.gamma, cfg.imitation.critic_coeff)
     total = imitation_epochs(cfg)
     dagger_path = directory / "dagger.pt"

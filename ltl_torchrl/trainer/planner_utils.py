@@ -32,6 +32,7 @@ from pathlib import Path
 
 import torch
 from tensordict import NonTensorStack, TensorDict
+from torch import Tensor
 from torchrl.envs import Compose, InitTracker, TransformedEnv
 from tqdm import tqdm
 
@@ -305,16 +306,25 @@ def dagger_rows(net: CompositionalPlanner, demos: TensorDict, greedy: bool = Fal
                       grounded=True, generator=gen)
         part["action"] = W.pad_actions(out["actions"], horizon)
         part["length"] = torch.tensor([len(a) for a in out["actions"]], dtype=torch.int64)
-        if expert == "belief":
-            part["optimal"], part["distance"] = belief_actions(
-                formulas, layout, part["action"], part["length"], samples, seed + lo, cache,
-                horizon, position)
-        else:
-            part["optimal"], part["distance"] = optimal_actions(
-                formulas, layout, part["action"], part["length"], horizon, cache=cache)
+        part["optimal"], part["distance"] = expert_labels(
+            part, formulas, expert, samples, seed + lo, cache, horizon, position)
         parts.append(part)
     net.train(was_training)
     return torch.cat(parts)
+
+
+def expert_labels(rows: TensorDict, formulas: Sequence[Formula], expert: str = "oracle",
+                  samples: int = 8, seed: int = 0, cache: TransitionCache | None = None,
+                  horizon: int = W.HORIZON, position: bool = False) -> tuple[Tensor, Tensor]:
+    """``(optimal, distance)`` along the ``action``/``length`` trajectories of ``rows`` (in
+    the format of :func:`make_demos`, grounded ``formulas``) by the ``expert`` of
+    :func:`dagger_rows`: every action it labels at every state."""
+    layout = tuple(rows[k] for k in ("grid", "agent", "facing"))
+    if expert == "belief":
+        return belief_actions(formulas, layout, rows["action"], rows["length"], samples, seed,
+                              cache, horizon, position)
+    return optimal_actions(formulas, layout, rows["action"], rows["length"], horizon,
+                           cache=cache)
 
 
 def make_heldout_sets(

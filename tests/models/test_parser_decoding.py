@@ -2,14 +2,17 @@
 log-probabilities are a distribution over the valid tokens; the three decoders and teacher
 forcing agree with each other."""
 
+import copy
+
 import pytest
 import torch
 
 from ltl_torchrl.envs.formula_mask import FormulaMask, FreeMask, random_formulas
 from ltl_torchrl.ltl import Vocabulary, from_rpn, parse
-from ltl_torchrl.ltl.tokens import EOS, PAD
+from ltl_torchrl.ltl.tokens import BOS, EOS, PAD
 from ltl_torchrl.models import Parser, ParserConfig, WordVocab
 from ltl_torchrl.models.decoder import masked_log_softmax
+from ltl_torchrl.models.encoder import Encoded
 
 SENTENCES = ["always hold the apple", "eventually go to the flag and take the pear",
              "", "zzz qqq unknown words only", "the " * 200]
@@ -138,3 +141,44 @@ def test_epsilon_one_draws_valid_tokens_uniformly():
     assert (counts / 3000 - 1 / 6).abs().max() < 0.03
     greedy_first = p.greedy(enc, 5).tokens[0, 0].item()
     assert greedy_first == 3
+
+
+def teacher_forced_coverage(parser, enc, targets):
+    """``[N, T]`` attention each source word receives while ``targets`` are read, up to EOS."""
+    ctx = parser.decoder.context(enc)
+    h, c, prev = ctx.h, ctx.c, torch.full_like(targets[:, 0], BOS)
+    cover = torch.zeros(ctx.mask.shape)
+    for t in range(targets.shape[1]):
+        _, h, c, alpha = parser.decoder.step(prev, h, c, ctx)
+        cover += alpha * (targets[:, t] != PAD)[:, None]
+        prev = targets[:, t]
+    return cover
+
+
+@pytest.fixture(scope="module")
+def short_parser(parser):
+    """The peaked model, with EOS favoured: its beams mix short and budget-long formulas."""
+    p = copy.deepcopy(parser)
+    with torch.no_grad():
+        p.decoder.out.bias[EOS] += 2.0
+    return p
+
+
+@pytest.mark.parametrize("alpha,beta", [(1.5, 0.0), (0.0, 0.7), (0.6, 0.3)])
+def test_beam_penalties_rescore_the_same_hypotheses(short_parser, enc, alpha, beta):
+    parser = short_parser
+    plain, plain_scores = parser.beam(enc, 9, width=6)
+    tokens, scores = parser.beam(enc, 9, width=6, length_penalty=alpha, coverage=beta)
+    assert (scores[:, :-1] >= scores[:, 1:]).all()  # best first under the penalised score
+    assert not torch.equal(tokens, plain)  # the penalties reorder some beam
+    for i in range(len(SENTENCES)):  # a permutation of the unpenalised beam
+        assert sorted(map(tuple, plain[i].tolist())) == sorted(map(tuple, tokens[i].tolist()))
+    alive = torch.isfinite(scores)
+    assert alive.sum() == torch.isfinite(plain_scores).sum()
+    flat, rows = tokens[alive], alive.nonzero()[:, 0]
+    sub = Encoded(enc.memory[rows], enc.mask[rows], enc.final[:, rows])
+    logp = parser.formula_log_prob(sub, flat, 9)
+    lp = ((5.0 + (flat != PAD).sum(-1)) / 6.0) ** alpha
+    cover = teacher_forced_coverage(parser, sub, flat)
+    cp = cover.clamp(1e-6, 1.0).log().masked_fill(~sub.mask, 0.0).sum(-1)
+    assert torch.allclose(scores[alive], logp / lp + beta * cp, atol=1e-4)

@@ -8,7 +8,7 @@ import json
 import pytest
 from omegaconf import OmegaConf
 
-from ltl_torchrl.data import generate, write_commands
+from ltl_torchrl.data import generate, load_commands, write_commands
 from ltl_torchrl.eval import parser as eval_parser
 from ltl_torchrl.ltl import parse
 from ltl_torchrl.models import load_parser
@@ -107,6 +107,13 @@ def test_eval_cli_scores_the_checkpoint(trained, data_dir, capsys):
     assert "| mean ± sd of 2 runs |" in capsys.readouterr().out
     assert eval_parser.main(["--checkpoint", ckpt, str(out / "none.pt"), "--split", split]) == 2
     assert "none.pt" in capsys.readouterr().err
+    args = ["--checkpoint", ckpt, "--split", split, "--json", "--length-penalty", "1",
+            "--coverage", "0.5"]  # the beam rescored: the parser's own rescored parses
+    assert eval_parser.main(args) == 0
+    sentences = [c.sentence for c in load_commands(split)]
+    rescored = load_parser(ckpt).parse(sentences, length_penalty=1.0, coverage=0.5)
+    predictions = json.loads(capsys.readouterr().out)["predictions"]
+    assert predictions == [str(f) for f in rescored] != report["predictions"]
     assert eval_parser.main(["--random", "--split", split]) == 0
     assert f"random (n={N})" in capsys.readouterr().out
     assert eval_parser.main(["--truth", "--split", split, "--json"]) == 0

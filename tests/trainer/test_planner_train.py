@@ -189,6 +189,48 @@ def test_dagger_with_the_window_expert_and_without_the_demos(tmp_path, monkeypat
     assert calls == [2]  # the window expert labelled them, with dagger.samples maps
 
 
+def test_demonstrations_relabelled_by_the_expert_resume_chunk_by_chunk(tmp_path, monkeypatch):
+    """``imitation.labels=expert``: the oracle's trajectories keep their actions and get the
+    expert's labels (``expert_labels``), cached chunk by chunk, so an interrupted labelling
+    resumes at its first missing chunk and ends with the labels of an uninterrupted one."""
+    from ltl_torchrl.trainer import planner as planner_mod
+    from ltl_torchrl.trainer.planner import oracle_demos, relabelled_demos
+
+    cfg = tiny(tmp_path, **{"imitation.demos": 20, "imitation.batch_size": 8,
+                            "imitation.epochs": 1, "imitation.labels": "expert",
+                            "dagger.expert": "belief", "dagger.samples": 2,
+                            "train.total_frames": 0})
+    run(cfg)  # trains on the relabelled demonstrations
+    directory = tmp_path / "tiny"
+    demos = oracle_demos(cfg, directory)
+    whole = relabelled_demos(cfg, demos, directory)  # the run's cache: nothing to label
+    assert torch.equal(whole["action"], demos["action"])
+    assert torch.equal(whole["length"], demos["length"])
+    labelled = whole["distance"] > 0
+    assert labelled.any() and (whole["optimal"].any(-1) == labelled).all()
+
+    real, calls = planner_mod.expert_labels, []
+
+    def flaky(rows, *args, **kwargs):
+        calls.append(len(rows))
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # killed while labelling the second chunk
+        return real(rows, *args, **kwargs)
+
+    monkeypatch.setattr(planner_mod, "expert_labels", flaky)
+    for name in ("resumed", "once"):
+        (tmp_path / name).mkdir()
+    with pytest.raises(KeyboardInterrupt):
+        relabelled_demos(cfg, demos, tmp_path / "resumed", chunk=8)
+    resumed = relabelled_demos(cfg, demos, tmp_path / "resumed", chunk=8)
+    assert calls == [8, 8, 8, 4]  # chunk 2 again, then chunk 3; chunk 1 came from the cache
+    once = relabelled_demos(cfg, demos, tmp_path / "once", chunk=8)
+    assert torch.equal(resumed["optimal"], once["optimal"])
+    assert torch.equal(resumed["distance"], once["distance"])
+    with pytest.raises(ConfigError, match="imitation.labels"):
+        run(tiny(tmp_path, "bad", **{"imitation.labels": "oracle"}))
+
+
 def test_dagger_init_starts_the_aggregate_with_another_runs_rows(tmp_path):
     """``dagger.init`` adds another run's labelled executions to behaviour cloning (as round
     -1, kept by later rounds), for a student of another width; rows of another tree size or
