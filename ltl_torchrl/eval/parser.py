@@ -8,7 +8,8 @@
     python -m ltl_torchrl.eval parser --checkpoint checkpoints/parser-seq2seq.pt --split ...
     python -m ltl_torchrl.eval parser --checkpoint runs/a.pt runs/b.pt ... --split ... [--planner P]
 
-A parser checkpoint is decoded with masked beam search (``--decode``, ``--beam``) and scored
+A parser checkpoint is decoded with masked beam search (``--decode``, ``--beam``; the beam
+rescored with ``--length-penalty`` / ``--coverage``, GNMT's penalties, off by default) and scored
 by Exec / Seq / Exact (+ Plan with ``--planner``); ``--random`` scores uniformly drawn valid
 formulas (the Random baseline), ``--truth`` the true formulas (Plan's ceiling for a planner),
 ``--objects`` the disjunction of the true formula's atoms ("reach one of the named objects":
