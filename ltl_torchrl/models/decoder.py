@@ -174,19 +174,21 @@ class AttnDecoder(nn.Module):
         state, h, c = constraint.start(n, dev), ctx.h, ctx.c
         prev = torch.full((n,), BOS, dtype=torch.int64, device=dev)
         hist = torch.full((n, constraint.max_steps), PAD, dtype=torch.int64, device=dev)
-        cover = torch.zeros(ctx.mask.shape, device=dev)  # [n, T] attention received so far
+        # [n, T] attention each word received so far (only for the coverage penalty)
+        cover = torch.zeros(ctx.mask.shape, device=dev) if coverage else None
         base = torch.arange(N, device=dev)[:, None] * width
         for s in range(constraint.max_steps):
             logits, h, c, attn = self.step(prev, h, c, ctx)
             alive = torch.isfinite(scores).reshape(n, 1)
-            cover = cover + attn * (alive & ~state.done[:, None])
+            if cover is not None:
+                cover = cover + attn * (alive & ~state.done[:, None])
             allowed = torch.where(alive, constraint.allowed(state), constraint.pad_only)
             cand = scores.reshape(n, 1) + masked_log_softmax(logits, allowed)  # [n, V]
             scores, idx = cand.reshape(N, width * V).topk(width, -1)  # [N, W]
             rows = (base + idx // V).reshape(n)
             tok = (idx % V).reshape(n)
-            h, c, state, hist, cover = h[:, rows], c[:, rows], state.index(rows), hist[rows], \
-                cover[rows]
+            h, c, state, hist = h[:, rows], c[:, rows], state.index(rows), hist[rows]
+            cover = None if cover is None else cover[rows]
             hist[:, s] = tok
             state = constraint.advance(state, tok)
             prev = tok
@@ -195,7 +197,8 @@ class AttnDecoder(nn.Module):
         hist = hist.reshape(N, width, -1)
         if length_penalty or coverage:
             lp = ((5.0 + (hist != PAD).sum(-1)) / 6.0) ** length_penalty
-            cp = cover.clamp(1e-6, 1.0).log().masked_fill(~ctx.mask, 0.0).sum(-1)
-            scores, order = (scores / lp + coverage * cp.reshape(N, width)).sort(-1, True)
+            cp = 0.0 if cover is None else coverage * (
+                cover.clamp(1e-6, 1.0).log().masked_fill(~ctx.mask, 0.0).sum(-1).reshape(N, width))
+            scores, order = (scores / lp + cp).sort(-1, True)
             hist = hist.gather(1, order[..., None].expand_as(hist))
         return hist, scores
