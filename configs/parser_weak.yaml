@@ -41,6 +41,9 @@ weak:                       # ltl_torchrl/trainer/parser.py:WeakConfig
   memory: 4                 # iml: pseudo-gold formulas per command
   weighting: uniform        # iml: uniform (beta = 0) | reward | best
   fit_passes: 4             # iml: passes over the memory per exploration round
+  describe: 0.0             # iml: λ > 0 ranks the memory by log R + λ log p(x | z), p from a
+                            #   describer fitted to the memory (docs/weak.md; 0: by R)
+  memory_keep: 0            # iml: accepted formulas kept per command for ranking (0: memory)
 
 collector:                  # ltl_torchrl/collectors: single | multisync | ... (sync for RL)
   kind: single

@@ -2,15 +2,18 @@
 
 Each exploration round samples ``K`` formulas per command; every formula with a positive
 reward (its grounding accepts all the command's demonstrations) enters that command's
-memory, which keeps the ``size`` best-rewarded ones seen so far (MAPO-style: a verified
-formula is never forgotten for a worse one). Training maximises their likelihood with
-:class:`~ltl_torchrl.losses.SupervisedLoss` on the weighted rows of
-:meth:`PseudoGold.replay_buffer` (``J = J_IML + α J_GEN``). Weightings (``weighting``):
+memory, which keeps the ``keep`` best-ranked ones seen so far (MAPO-style: a verified formula
+is never forgotten for a worse one) and trains on the ``size`` best. The rank is the reward,
+or a ``score`` given with it (the describer's ``log R + λ log p(x | z)``,
+``trainer.weak``), which :meth:`PseudoGold.rescore` recomputes as its model changes.
+Training maximises their likelihood with :class:`~ltl_torchrl.losses.SupervisedLoss` on the
+weighted rows of :meth:`PseudoGold.replay_buffer` (``J = J_IML + α J_GEN``). Weightings
+(``weighting``):
 
 - ``"uniform"`` — β = 0 meritocratic weighting (Guu et al. 2017): the command's weight 1
-  split equally over its remembered formulas;
+  split equally over its ``size`` best formulas;
 - ``"reward"`` — split in proportion to the rewards;
-- ``"best"`` — the best-rewarded formula only (classic IML's single pseudo-gold).
+- ``"best"`` — the best-ranked formula only (classic IML's single pseudo-gold).
 
 >>> from ltl_torchrl.ltl import parse
 >>> m = PseudoGold(size=2)
@@ -25,26 +28,31 @@ formula is never forgotten for a worse one). Training maximises their likelihood
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import torch
-from tensordict import TensorDict
+from tensordict import TensorDict, TensorDictBase
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
+from torchrl.objectives import LossModule
 
 from ltl_torchrl.ltl import Formula, Vocabulary, parse
+from ltl_torchrl.models.describer import Describer
 
 WEIGHTINGS = ("uniform", "reward", "best")
 
 
 class PseudoGold:
-    """``command -> {formula: reward}``, the ``size`` best rewarded (> 0) formulas each."""
+    """``command -> {formula: (reward, score)}``: the ``keep`` best-scored formulas of positive
+    reward each (``keep`` defaults to ``size``); the ``size`` best are the pseudo-gold."""
 
-    def __init__(self, size: int = 4):
-        if size < 1:
-            raise ValueError(f"the pseudo-gold memory needs size >= 1, got {size}")
-        self.size = size
-        self.memory: dict[int, dict[Formula, float]] = {}
+    def __init__(self, size: int = 4, keep: int | None = None):
+        keep = size if keep is None else keep
+        if size < 1 or keep < size:
+            raise ValueError(f"the pseudo-gold memory needs 1 <= size <= keep, got size={size}, "
+                             f"keep={keep}")
+        self.size, self.keep = size, keep
+        self.memory: dict[int, dict[Formula, tuple[float, float]]] = {}
 
     def __len__(self) -> int:
         """Commands with at least one pseudo-gold formula."""
@@ -54,40 +62,56 @@ class PseudoGold:
         return len(self.memory) / max(num_commands, 1)
 
     def update(self, commands: Sequence[int], formulas: Sequence[Formula | None],
-               rewards: Sequence[float] | torch.Tensor) -> int:
-        """Add the positive-reward pairs; returns how many entered a memory."""
+               rewards: Sequence[float] | torch.Tensor,
+               scores: Sequence[float] | torch.Tensor | None = None) -> int:
+        """Add the positive-reward pairs, ranked by ``scores`` (default: the rewards);
+        returns how many entered a memory."""
         added = 0
         rewards = torch.as_tensor(rewards, dtype=torch.float32).reshape(-1).tolist()
-        for c, f, r in zip(commands, formulas, rewards, strict=True):
+        scores = rewards if scores is None else torch.as_tensor(
+            scores, dtype=torch.float32).reshape(-1).tolist()
+        for c, f, r, s in zip(commands, formulas, rewards, scores, strict=True):
             if f is None or r <= 0:
                 continue
             slot = self.memory.setdefault(int(c), {})
             if f in slot:
                 continue
-            if len(slot) < self.size:
-                slot[f] = r
+            if len(slot) < self.keep:
+                slot[f] = (r, s)
                 added += 1
                 continue
-            worst = min(slot, key=slot.__getitem__)
-            if r > slot[worst]:
+            worst = min(slot, key=lambda g: slot[g][1])
+            if s > slot[worst][1]:
                 del slot[worst]
-                slot[f] = r
+                slot[f] = (r, s)
                 added += 1
         return added
 
-    def formulas(self, command: int) -> list[tuple[Formula, float]]:
-        """The command's remembered formulas, best first."""
-        return sorted(self.memory.get(command, {}).items(), key=lambda fr: (-fr[1], str(fr[0])))
+    def rescore(self, score: Callable[[list[int], list[Formula], list[float]], Sequence[float]]
+                ) -> None:
+        """Rank every remembered formula again by ``score(commands, formulas, rewards)``."""
+        items = [(c, f, r) for c in sorted(self.memory) for f, (r, _) in self.memory[c].items()]
+        if not items:
+            return
+        new = score(*map(list, zip(*items, strict=True)))
+        for (c, f, r), s in zip(items, new, strict=True):
+            self.memory[c][f] = (r, float(s))
+
+    def formulas(self, command: int, limit: int | None = None) -> list[tuple[Formula, float]]:
+        """The command's remembered ``(formula, reward)``, best-scored first (the ``limit``
+        best)."""
+        ranked = sorted(self.memory.get(command, {}).items(),
+                        key=lambda fr: (-fr[1][1], -fr[1][0], str(fr[0])))
+        return [(f, r) for f, (r, _) in ranked[:limit]]
 
     def rows(self, weighting: str = "uniform") -> list[tuple[int, Formula, float]]:
-        """``(command, formula, weight)`` training rows; each command's weights sum to 1."""
+        """``(command, formula, weight)`` training rows from each command's ``size`` best;
+        each command's weights sum to 1."""
         if weighting not in WEIGHTINGS:
             raise ValueError(f"weighting={weighting!r} is not one of {', '.join(WEIGHTINGS)}")
         out = []
         for c in sorted(self.memory):
-            items = self.formulas(c)
-            if weighting == "best":
-                items = items[:1]
+            items = self.formulas(c, 1 if weighting == "best" else self.size)
             total = sum(r for _, r in items)
             for f, r in items:
                 w = r / total if weighting == "reward" else 1.0 / len(items)
@@ -126,10 +150,31 @@ class PseudoGold:
         return rb
 
     def state_dict(self) -> dict:
-        return {"size": self.size, "memory": {c: [[str(f), r] for f, r in self.formulas(c)]
-                                              for c in self.memory}}
+        return {"size": self.size, "keep": self.keep,
+                "memory": {c: [[str(f), r, s] for f, (r, s) in self.memory[c].items()]
+                           for c in self.memory}}
 
     def load_state_dict(self, state: dict) -> None:
         self.size = int(state["size"])
-        self.memory = {int(c): {parse(f): float(r) for f, r in items}
+        self.keep = int(state.get("keep", self.size))
+        self.memory = {int(c): {parse(e[0]): (float(e[1]), float(e[-1])) for e in items}
                        for c, items in state["memory"].items()}
+
+
+class DescriberLoss(LossModule):
+    """``loss_describer = -Σ_{b,m} w_bm log p(x_b | z_bm) / Σ w``: the describer fitted to the
+    pseudo-gold rows of :meth:`PseudoGold.replay_buffer` (``tokens``, ``target [B, M, L]``,
+    ``weight [B, M]``), the parser's own formulas, never a true one."""
+
+    def __init__(self, describer: Describer):
+        super().__init__()
+        self.describer = describer
+
+    def forward(self, td: TensorDictBase) -> TensorDict:
+        target, weight = td["target"], td["weight"]
+        m = target.shape[1]
+        words = td["tokens"].repeat_interleave(m, 0)
+        logp = self.describer.log_prob(target.reshape(-1, target.shape[-1]), words)
+        w = weight.reshape(-1)
+        loss = -(w * logp).sum() / w.sum().clamp_min(1e-12)
+        return TensorDict(loss_describer=loss, describer_nll=loss.detach())

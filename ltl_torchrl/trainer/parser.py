@@ -91,6 +91,8 @@ class WeakConfig:
     memory: int = 4  # iml: pseudo-gold formulas kept per command
     weighting: str = "uniform"  # iml: uniform (β = 0) | reward | best
     fit_passes: int = 4  # iml: passes over the memory after each exploration round
+    describe: float = 0.0  # iml: λ, rank the memory by log R + λ log p(x | z) (0: by R)
+    memory_keep: int = 0  # iml: formulas ranked per command, the `memory` best trained (0: memory)
 
 
 @dataclass

@@ -13,7 +13,11 @@ the planner's mean likelihood of the demonstrated actions; cached per (command, 
   (:class:`~ltl_torchrl.losses.reinforce.ParserReinforce`);
 - ``iml``: an epoch is one exploration round (every command once, ``K`` samples) that feeds
   the per-command pseudo-gold memory (:class:`~ltl_torchrl.losses.iml.PseudoGold`), then
-  ``fit_passes`` passes of weighted maximum likelihood on it (``J_IML + α J_GEN``).
+  ``fit_passes`` passes of weighted maximum likelihood on it (``J_IML + α J_GEN``). With
+  ``weak.describe`` λ > 0 the memory ranks accepted formulas by ``log R + λ log p(x | z)``,
+  ``p(x | z)`` from a :class:`~ltl_torchrl.models.describer.Describer` fitted to the memory
+  before each fit (a generative ranker: formulas that leave out what the command says rank
+  lower), and keeps ``weak.memory_keep`` of them for re-ranking.
 
 Schedules per epoch: the curriculum on the sampling budget (``budget_start`` tokens, +
 ``budget_step`` every ``budget_every`` epochs), ε from ``epsilon`` to ``epsilon_final``, α
@@ -32,6 +36,7 @@ import time
 import warnings
 from collections.abc import Sequence
 
+import torch
 from tensordict import TensorDict
 from tqdm.auto import trange
 
@@ -39,8 +44,10 @@ from ltl_torchrl.collectors import make_collector
 from ltl_torchrl.data import Command
 from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv
 from ltl_torchrl.losses import SupervisedLoss
-from ltl_torchrl.losses.iml import WEIGHTINGS, PseudoGold
+from ltl_torchrl.losses.iml import WEIGHTINGS, DescriberLoss, PseudoGold
 from ltl_torchrl.losses.reinforce import BASELINES, ParserReinforce
+from ltl_torchrl.ltl import Formula, Vocabulary
+from ltl_torchrl.ltl.tokens import PAD
 from ltl_torchrl.models import (
     CompositionalPlanner,
     Parser,
@@ -48,6 +55,7 @@ from ltl_torchrl.models import (
     load_planner,
     make_parser_actor,
 )
+from ltl_torchrl.models.describer import Describer
 from ltl_torchrl.models.parser import set_sampling
 from ltl_torchrl.models.reward import PlannerScorer
 from ltl_torchrl.trainer.checkpoint import CheckpointError
@@ -83,6 +91,13 @@ def check(cfg: Config) -> None:
         raise ConfigError("weak.baseline=mean needs weak.samples >= 2")
     if cfg.loss.gen_coeff > 0 and not cfg.model.generator:
         raise ConfigError("loss.gen_coeff > 0 needs model.generator=true (or set it to 0)")
+    if w.describe < 0:
+        raise ConfigError(f"weak.describe must be >= 0, got {w.describe}")
+    if w.describe > 0 and cfg.method != "iml":
+        raise ConfigError("weak.describe > 0 ranks the IML memory: it needs method=iml")
+    if w.memory_keep and w.memory_keep < w.memory:
+        raise ConfigError(f"weak.memory_keep must be 0 or >= weak.memory={w.memory}, got "
+                          f"{w.memory_keep}")
 
 
 def without_formulas(commands: Sequence[Command]) -> list[Command]:
@@ -134,15 +149,53 @@ def show_executions(parser: Parser, planner: CompositionalPlanner, commands: Seq
         logger, planner, parser.parse(sentences, mode="greedy"), maps, step, tag="val/exec")
 
 
-class _State:
-    """Resumable extra state: the pseudo-gold memory, the learned baseline, the env's RNG."""
+def describer_rank(describer: Describer, lam: float, vocab: Vocabulary, tokens: torch.Tensor,
+                   max_len: int, chunk: int = 1024):
+    """``score(commands, formulas, rewards)`` for :class:`PseudoGold`: ``log R + λ log p(x | z)``
+    of each accepted formula under the describer (``-inf`` where ``R = 0``); ``tokens`` are
+    the commands' word ids. Each distinct (command, formula) pair is scored once."""
 
-    def __init__(self, env: ParseEnv, memory: PseudoGold | None, loss: ParserReinforce | None):
-        self.env, self.memory, self.loss = env, memory, loss
+    @torch.no_grad()
+    def score(commands: Sequence[int], formulas: Sequence[Formula | None], rewards
+              ) -> torch.Tensor:
+        rewards = torch.as_tensor(rewards, dtype=torch.float32).reshape(-1).tolist()
+        out = torch.full((len(formulas),), -math.inf)
+        pairs: dict[tuple[int, Formula], list[int]] = {}
+        for i, (c, f, r) in enumerate(zip(commands, formulas, rewards, strict=True)):
+            if f is not None and r > 0:
+                pairs.setdefault((int(c), f), []).append(i)
+        keys, logp = list(pairs), []
+        was = describer.training
+        describer.eval()
+        try:
+            for j in range(0, len(keys), chunk):
+                part = keys[j: j + chunk]
+                z = torch.as_tensor(vocab.encode_batch([f for _, f in part], max_len + 1))
+                x = tokens[[c for c, _ in part]]
+                logp.append(describer.log_prob(z, x[:, : int((x != PAD).sum(-1).max())]))
+        finally:
+            describer.train(was)
+        for idx, lp in zip(pairs.values(), torch.cat(logp).tolist() if logp else [],
+                           strict=True):
+            for i in idx:
+                out[i] = math.log(rewards[i]) + lam * lp
+        return out
+
+    return score
+
+
+class _State:
+    """Resumable extra state: the pseudo-gold memory, the learned baseline, the describer, the
+    env's RNG."""
+
+    def __init__(self, env: ParseEnv, memory: PseudoGold | None, loss: ParserReinforce | None,
+                 describer: Describer | None):
+        self.env, self.memory, self.loss, self.describer = env, memory, loss, describer
 
     def state_dict(self) -> dict:
         return {"memory": self.memory.state_dict() if self.memory else None,
                 "baseline": self.loss.critic.state_dict() if self.loss else None,
+                "describer": self.describer.state_dict() if self.describer else None,
                 "env_rng": self.env._generator.get_state()}
 
     def load_state_dict(self, state: dict) -> None:
@@ -150,6 +203,8 @@ class _State:
             self.memory.load_state_dict(state["memory"])
         if self.loss is not None and state.get("baseline"):
             self.loss.critic.load_state_dict(state["baseline"])
+        if self.describer is not None and state.get("describer"):
+            self.describer.load_state_dict(state["describer"])
         self.env._generator.set_state(state["env_rng"])
 
 
@@ -190,9 +245,16 @@ def train(cfg: Config) -> dict:
         memory = None
         params = list(parser.parameters()) + list(loss.critic.parameters())
     else:
-        loss, memory = None, PseudoGold(w.memory)
+        loss, memory = None, PseudoGold(w.memory, w.memory_keep or w.memory)
         iml_loss = SupervisedLoss(parser, cfg.loss.gen_coeff, max_len=cfg.model.max_len)
         params = list(parser.parameters())
+    parser_params = list(parser.parameters())
+    describer = rank = None
+    if w.describe > 0:
+        describer = Describer(len(parser.formulas), len(parser.words))
+        describe_loss, describe_params = DescriberLoss(describer), list(describer.parameters())
+        rank = describer_rank(describer, w.describe, parser.formulas, tokens, cfg.model.max_len)
+        params += describe_params
 
     def train_epoch(epoch: int, optim) -> dict[str, float]:
         s = schedule(cfg, epoch)
@@ -202,6 +264,17 @@ def train(cfg: Config) -> dict:
         def add(d: dict[str, float], n: int) -> None:
             for k, v in d.items():
                 sums[k] = sums.get(k, 0.0) + v / n
+
+        def fit(loss_fn, fit_params) -> None:
+            """``fit_passes`` passes of ``loss_fn`` over the memory's pseudo-gold rows."""
+            rb = memory.replay_buffer(tokens, lengths, parser.formulas, cfg.model.max_len,
+                                      cfg.optim.batch_size, w.weighting)
+            if rb is None:
+                return
+            steps = math.ceil(len(rb) / cfg.optim.batch_size)
+            for _ in range(w.fit_passes):
+                add(minibatch_epoch(rb, steps, lambda b: loss_fn(_trim(b, target="target")),
+                                    optim, fit_params, cfg.optim.grad_clip), w.fit_passes)
 
         t0 = time.monotonic()
         for _ in trange(per_round, desc=f"epoch {epoch + 1}: explore", unit="batch",
@@ -214,20 +287,19 @@ def train(cfg: Config) -> dict:
                 add(optimizer_step(optim, params, loss(batch), cfg.optim.grad_clip), per_round)
             else:
                 commands = batch["command"].reshape(-1).tolist()
-                memory.update(commands, env.formulas(batch["action"]),
-                              batch["next", "reward"].reshape(-1))
+                formulas, reward = env.formulas(batch["action"]), batch["next", "reward"]
+                memory.update(commands, formulas, reward.reshape(-1),
+                              None if rank is None else rank(commands, formulas, reward))
         sums["explore_s"] = time.monotonic() - t0
         if memory is not None:
+            if describer is not None:  # fit p(x | z) to the memory, then rank it again
+                t0 = time.monotonic()
+                fit(describe_loss, describe_params)
+                memory.rescore(rank)
+                sums["describe_s"] = time.monotonic() - t0
             t0 = time.monotonic()
             iml_loss.gen_coeff = s["gen_coeff"]
-            rb = memory.replay_buffer(tokens, lengths, parser.formulas, cfg.model.max_len,
-                                      cfg.optim.batch_size, w.weighting)
-            if rb is not None:
-                steps = math.ceil(len(rb) / cfg.optim.batch_size)
-                for _ in range(w.fit_passes):
-                    add(minibatch_epoch(rb, steps,
-                                        lambda b: iml_loss(_trim(b, target="target")),
-                                        optim, params, cfg.optim.grad_clip), w.fit_passes)
+            fit(iml_loss, parser_params)
             sums["fit_s"] = time.monotonic() - t0
             add({"memory_coverage": memory.coverage(len(train_cmds)),
                  "memory_formulas": float(sum(len(v) for v in memory.memory.values()))}, 1)
@@ -235,7 +307,7 @@ def train(cfg: Config) -> dict:
         add({"reward_cache": float(len(rewards.cache))}, 1)
         return sums
 
-    state = _State(env, memory, loss)
+    state = _State(env, memory, loss, describer)
     try:
         return _fit(cfg, parser, train_epoch,
                     lambda: parser_val_metrics(parser, val, rewards=val_rewards),

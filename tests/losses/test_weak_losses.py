@@ -121,3 +121,62 @@ def test_formula_distribution_budget_caps_sampled_length_and_pads():
     assert max(sizes) <= 3 and len(set(sizes)) > 1
     lp = actor.get_dist(td[..., 0]).log_prob(td["action"][..., 0, :])
     assert torch.isfinite(lp).all()
+
+
+def test_pseudo_gold_ranks_by_scores_keeps_a_pool_and_rescores():
+    m = PseudoGold(size=1, keep=3)
+    f = [parse(s) for s in ("F apple", "G apple", "F pear", "F tree")]
+    # ranked by score, not reward: the pool holds 3, the best-scored one is the pseudo-gold
+    assert m.update([0] * 4, f, [0.9, 0.8, 0.7, 0.6], scores=[-3.0, -1.0, -2.0, -4.0]) == 3
+    assert [str(x) for x, _ in m.formulas(0)] == ["G apple", "F pear", "F apple"]
+    assert [(str(x), w) for _, x, w in m.rows()] == [("G apple", 1.0)]
+    assert m.formulas(0)[0][1] == pytest.approx(0.8)  # rewards are kept beside the scores
+    # rescoring reorders the pool: score(commands, formulas, rewards)
+    m.rescore(lambda cs, fs, rs: [r if str(x) == "F apple" else 0.0
+                                  for x, r in zip(fs, rs, strict=True)])
+    assert [str(x) for _, x, _ in m.rows()] == ["F apple"]
+    clone = PseudoGold(1)
+    clone.load_state_dict(m.state_dict())
+    assert clone.keep == 3 and clone.formulas(0) == m.formulas(0)
+    with pytest.raises(ValueError, match="size <= keep"):
+        PseudoGold(size=4, keep=2)
+
+
+def test_describer_learns_that_a_formula_naming_every_object_explains_the_command():
+    """Fitted to (formula, command) rows, p(x | z) prefers for a new command the formula that
+    names both of its objects over ones that leave one out or name another."""
+    from ltl_torchrl.losses.iml import DescriberLoss
+    from ltl_torchrl.ltl import Vocabulary
+    from ltl_torchrl.models.describer import Describer
+
+    torch.manual_seed(0)
+    objects = ["apple", "pear", "tree", "flag", "house", "orange"]
+    pairs = [(a, b) for a in objects for b in objects if a < b]
+    held = ("flag", "pear")
+    train = [p for p in pairs if p != held]
+    sentences = [f"go to the {a} and then to the {b}" for a, b in train]
+    formulas = Vocabulary()
+    words = WordVocab.build(sentences)
+    x, _ = words.encode_batch(sentences)
+    z = torch.as_tensor(formulas.encode_batch([parse(f"F ({a} & F {b})") for a, b in train]))
+    d = Describer(len(formulas), len(words), hidden=32, dropout=0.0)
+    loss = DescriberLoss(d)
+    optim = torch.optim.Adam(d.parameters(), lr=1e-2)
+    td = TensorDict(tokens=x, target=z[:, None], weight=torch.ones(len(train), 1),
+                    batch_size=[len(train)])
+    first = None
+    for _ in range(150):
+        out = loss(td)
+        first = first if first is not None else out["loss_describer"].item()
+        optim.zero_grad()
+        out["loss_describer"].backward()
+        optim.step()
+    assert out["loss_describer"].item() < 0.5 * first
+    d.eval()
+    sentence = words.encode_batch([f"go to the {held[0]} and then to the {held[1]}"])[0]
+    cands = [f"F ({held[0]} & F {held[1]})", f"F {held[0]}", f"F {held[1]}",
+             f"F ({held[0]} & F house)"]
+    zc = torch.as_tensor(formulas.encode_batch([parse(c) for c in cands]))
+    with torch.no_grad():
+        lp = d.log_prob(zc, sentence.expand(len(cands), -1))
+    assert int(lp.argmax()) == 0, dict(zip(cands, lp.tolist(), strict=True))

@@ -48,6 +48,7 @@ def cfg(data_dir, out, name, **over):
 @pytest.mark.parametrize("method, weak", [
     ("iml", {}), ("reinforce", {}),
     ("iml", {"early_factor": 0.0, "size_decay": 0.97}),  # the reward's factors
+    ("iml", {"describe": 1.0, "memory_keep": 8}),  # the memory ranked by the describer
 ])
 def test_tiny_weak_run_raises_validation_exec(data_dir, tmp_path, method, weak):
     result = run_stage("parser", cfg(data_dir, tmp_path, method, method=method, weak=weak))
@@ -57,6 +58,11 @@ def test_tiny_weak_run_raises_validation_exec(data_dir, tmp_path, method, weak):
     assert (tmp_path / f"{method}.pt").is_file()
     rewards = [h["train/reward"] for h in result["history"]]
     assert rewards[-1] > rewards[0], rewards
+    if weak.get("describe"):  # the describer learned, and resumes with the ranked memory
+        nll = [h["train/describer_nll"] for h in result["history"][1:]]
+        assert nll[-1] < nll[0], nll
+        state = torch.load(tmp_path / method / "checkpoint.pt", weights_only=False)["state"]
+        assert state["describer"] and state["memory"]["keep"] == weak["memory_keep"]
 
 
 def _strip(src, dst):
@@ -114,6 +120,9 @@ def test_rerun_resumes_with_the_memory(data_dir, tmp_path, capsys):
     (dict(method="reinforce", weak={"samples": 1}), "samples >= 2"),
     (dict(weak={"planner": "/nonexistent/planner.pt"}), "does not exist"),
     (dict(weak={"planner": __file__}), "weak.planner"),
+    (dict(weak={"describe": -1.0}), "weak.describe"),
+    (dict(method="reinforce", weak={"describe": 1.0}), "needs method=iml"),
+    (dict(weak={"memory": 4, "memory_keep": 2}), "weak.memory_keep"),
 ])
 def test_bad_weak_settings_fail_before_training(data_dir, tmp_path, over, message):
     with pytest.raises(ConfigError, match=message):
