@@ -4,8 +4,8 @@ Each exploration round samples ``K`` formulas per command; every formula with a 
 reward (its grounding accepts all the command's demonstrations) enters that command's
 memory, which keeps the ``keep`` best-ranked ones seen so far (MAPO-style: a verified formula
 is never forgotten for a worse one) and trains on the ``size`` best. The rank is the reward,
-or a ``score`` given with it (the describer's ``log R + λ log p(x | z)``,
-``trainer.weak``), which :meth:`PseudoGold.rescore` recomputes as its model changes.
+or a ``score`` function of it (the describer's ``log R + λ log p(x | z)``,
+``trainer.weak``), which :meth:`PseudoGold.rescore` applies again as its model changes.
 Training maximises their likelihood with :class:`~ltl_torchrl.losses.SupervisedLoss` on the
 weighted rows of :meth:`PseudoGold.replay_buffer` (``J = J_IML + α J_GEN``). Weightings
 (``weighting``):
@@ -40,6 +40,8 @@ from ltl_torchrl.ltl import Formula, Vocabulary, parse
 from ltl_torchrl.models.describer import Describer
 
 WEIGHTINGS = ("uniform", "reward", "best")
+#: ``score(commands, formulas, rewards) -> one rank per pair`` (higher is better)
+Score = Callable[[list[int], list[Formula], list[float]], Sequence[float] | torch.Tensor]
 
 
 class PseudoGold:
@@ -62,20 +64,22 @@ class PseudoGold:
         return len(self.memory) / max(num_commands, 1)
 
     def update(self, commands: Sequence[int], formulas: Sequence[Formula | None],
-               rewards: Sequence[float] | torch.Tensor,
-               scores: Sequence[float] | torch.Tensor | None = None) -> int:
-        """Add the positive-reward pairs, ranked by ``scores`` (default: the rewards);
+               rewards: Sequence[float] | torch.Tensor, score: Score | None = None) -> int:
+        """Add the positive-reward pairs, ranked by ``score(commands, formulas, rewards)``
+        (default: the rewards), which sees only the distinct pairs not remembered yet;
         returns how many entered a memory."""
-        added = 0
         rewards = torch.as_tensor(rewards, dtype=torch.float32).reshape(-1).tolist()
-        scores = rewards if scores is None else torch.as_tensor(
-            scores, dtype=torch.float32).reshape(-1).tolist()
-        for c, f, r, s in zip(commands, formulas, rewards, scores, strict=True):
-            if f is None or r <= 0:
-                continue
-            slot = self.memory.setdefault(int(c), {})
-            if f in slot:
-                continue
+        new: dict[tuple[int, Formula], float] = {}
+        for c, f, r in zip(commands, formulas, rewards, strict=True):
+            if f is not None and r > 0 and f not in self.memory.get(int(c), {}):
+                new.setdefault((int(c), f), r)
+        if not new:
+            return 0
+        cs, fs, rs = [c for c, _ in new], [f for _, f in new], list(new.values())
+        scores = rs if score is None else [float(x) for x in score(cs, fs, rs)]
+        added = 0
+        for c, f, r, s in zip(cs, fs, rs, scores, strict=True):
+            slot = self.memory.setdefault(c, {})
             if len(slot) < self.keep:
                 slot[f] = (r, s)
                 added += 1
@@ -87,8 +91,7 @@ class PseudoGold:
                 added += 1
         return added
 
-    def rescore(self, score: Callable[[list[int], list[Formula], list[float]], Sequence[float]]
-                ) -> None:
+    def rescore(self, score: Score) -> None:
         """Rank every remembered formula again by ``score(commands, formulas, rewards)``."""
         items = [(c, f, r) for c in sorted(self.memory) for f, (r, _) in self.memory[c].items()]
         if not items:

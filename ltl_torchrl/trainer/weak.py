@@ -152,34 +152,22 @@ def show_executions(parser: Parser, planner: CompositionalPlanner, commands: Seq
 def describer_rank(describer: Describer, lam: float, vocab: Vocabulary, tokens: torch.Tensor,
                    max_len: int, chunk: int = 1024):
     """``score(commands, formulas, rewards)`` for :class:`PseudoGold`: ``log R + λ log p(x | z)``
-    of each accepted formula under the describer (``-inf`` where ``R = 0``); ``tokens`` are
-    the commands' word ids. Each distinct (command, formula) pair is scored once."""
+    of accepted formulas under the describer; ``tokens`` are the commands' word ids."""
 
     @torch.no_grad()
-    def score(commands: Sequence[int], formulas: Sequence[Formula | None], rewards
+    def score(commands: list[int], formulas: list[Formula], rewards: list[float]
               ) -> torch.Tensor:
-        rewards = torch.as_tensor(rewards, dtype=torch.float32).reshape(-1).tolist()
-        out = torch.full((len(formulas),), -math.inf)
-        pairs: dict[tuple[int, Formula], list[int]] = {}
-        for i, (c, f, r) in enumerate(zip(commands, formulas, rewards, strict=True)):
-            if f is not None and r > 0:
-                pairs.setdefault((int(c), f), []).append(i)
-        keys, logp = list(pairs), []
         was = describer.training
         describer.eval()
+        logp = []
         try:
-            for j in range(0, len(keys), chunk):
-                part = keys[j: j + chunk]
-                z = torch.as_tensor(vocab.encode_batch([f for _, f in part], max_len + 1))
-                x = tokens[[c for c, _ in part]]
+            for j in range(0, len(formulas), chunk):
+                z = torch.as_tensor(vocab.encode_batch(formulas[j: j + chunk], max_len + 1))
+                x = tokens[commands[j: j + chunk]]
                 logp.append(describer.log_prob(z, x[:, : int((x != PAD).sum(-1).max())]))
         finally:
             describer.train(was)
-        for idx, lp in zip(pairs.values(), torch.cat(logp).tolist() if logp else [],
-                           strict=True):
-            for i in idx:
-                out[i] = math.log(rewards[i]) + lam * lp
-        return out
+        return torch.tensor(rewards).log() + lam * torch.cat(logp)
 
     return score
 
@@ -240,21 +228,21 @@ def train(cfg: Config) -> dict:
         reward = batch["next", "reward"]
         return {"reward": float(reward.mean()), "accepted": float((reward > 0).float().mean())}
 
+    parser_params = list(parser.parameters())
     if cfg.method == "reinforce":
         loss = ParserReinforce(actor, parser, len(train_cmds), w.baseline, cfg.loss.gen_coeff)
         memory = None
-        params = list(parser.parameters()) + list(loss.critic.parameters())
+        params = parser_params + list(loss.critic.parameters())
     else:
         loss, memory = None, PseudoGold(w.memory, w.memory_keep or w.memory)
         iml_loss = SupervisedLoss(parser, cfg.loss.gen_coeff, max_len=cfg.model.max_len)
-        params = list(parser.parameters())
-    parser_params = list(parser.parameters())
+        params = parser_params
     describer = rank = None
     if w.describe > 0:
         describer = Describer(len(parser.formulas), len(parser.words))
         describe_loss, describe_params = DescriberLoss(describer), list(describer.parameters())
         rank = describer_rank(describer, w.describe, parser.formulas, tokens, cfg.model.max_len)
-        params += describe_params
+        params = params + describe_params
 
     def train_epoch(epoch: int, optim) -> dict[str, float]:
         s = schedule(cfg, epoch)
@@ -287,9 +275,8 @@ def train(cfg: Config) -> dict:
                 add(optimizer_step(optim, params, loss(batch), cfg.optim.grad_clip), per_round)
             else:
                 commands = batch["command"].reshape(-1).tolist()
-                formulas, reward = env.formulas(batch["action"]), batch["next", "reward"]
-                memory.update(commands, formulas, reward.reshape(-1),
-                              None if rank is None else rank(commands, formulas, reward))
+                memory.update(commands, env.formulas(batch["action"]),
+                              batch["next", "reward"].reshape(-1), rank)
         sums["explore_s"] = time.monotonic() - t0
         if memory is not None:
             if describer is not None:  # fit p(x | z) to the memory, then rank it again

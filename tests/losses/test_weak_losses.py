@@ -127,7 +127,9 @@ def test_pseudo_gold_ranks_by_scores_keeps_a_pool_and_rescores():
     m = PseudoGold(size=1, keep=3)
     f = [parse(s) for s in ("F apple", "G apple", "F pear", "F tree")]
     # ranked by score, not reward: the pool holds 3, the best-scored one is the pseudo-gold
-    assert m.update([0] * 4, f, [0.9, 0.8, 0.7, 0.6], scores=[-3.0, -1.0, -2.0, -4.0]) == 3
+    scores = {"F apple": -3.0, "G apple": -1.0, "F pear": -2.0, "F tree": -4.0}
+    assert m.update([0] * 4, f, [0.9, 0.8, 0.7, 0.6],
+                    lambda cs, fs, rs: [scores[str(x)] for x in fs]) == 3
     assert [str(x) for x, _ in m.formulas(0)] == ["G apple", "F pear", "F apple"]
     assert [(str(x), w) for _, x, w in m.rows()] == [("G apple", 1.0)]
     assert m.formulas(0)[0][1] == pytest.approx(0.8)  # rewards are kept beside the scores
