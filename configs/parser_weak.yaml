@@ -44,6 +44,8 @@ weak:                       # ltl_torchrl/trainer/parser.py:WeakConfig
   describe: 0.0             # iml: λ > 0 ranks the memory by log R + λ log p(x | z), p from a
                             #   describer fitted to the memory (docs/weak.md; 0: by R)
   memory_keep: 0            # iml: accepted formulas kept per command for ranking (0: memory)
+  edits: 0                  # iml: one-edit neighbours of each command's best formula that the
+                            #   planner rewards per epoch, the describer's likeliest (0: off)
 
 collector:                  # ltl_torchrl/collectors: single | multisync | ... (sync for RL)
   kind: single

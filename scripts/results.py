@@ -7,7 +7,8 @@
 For every split (``<data>/<split>/test.jsonl``; a missing one is an error) it scores the rows
 Random, Supervised, RL, RL+gen, IML, IML+gen, IML with the episode-end reward
 (``weak.early_factor=0``, beyond the paper), IML+gen with the describer's ranking of the
-memory (``weak.describe=1``, beyond the paper), the end-to-end seq2seq baseline, the named
+memory (``weak.describe=1``, beyond the paper), the same with the describer's local search
+around the memory (``weak.edits=4``, beyond the paper), the end-to-end seq2seq baseline, the named
 objects (the disjunction of the true formula's atoms: what Exec rewards without any temporal
 meaning) and the true formulas (Plan's ceiling for the planner) with
 :func:`ltl_torchrl.eval.parser.evaluate` (masked beam search, width 10), beside the paper's
@@ -44,9 +45,10 @@ from ltl_torchrl.trainer.checkpoint import CheckpointError  # noqa: E402
 #: (row name, checkpoint tag); tag None: Random, a key of ``GOLD``: made from the true formulas.
 ROWS = [("Random", None), ("Supervised", "supervised"), ("RL", "rl"), ("RL+gen", "rl-gen"),
         ("IML", "iml"), ("IML+gen", "iml-gen"), ("IML, episode-end reward", "iml-end"),
-        ("IML+gen, describer-ranked memory", "iml-desc"), ("End-to-end baseline", "seq2seq"),
+        ("IML+gen, describer-ranked memory", "iml-desc"),
+        ("IML+gen, describer + local search", "iml-search"), ("End-to-end baseline", "seq2seq"),
         ("Named objects (OR of the atoms)", "objects"), ("True formulas", "truth")]
-WEAK = ("rl", "rl-gen", "iml", "iml-gen", "iml-end", "iml-desc")
+WEAK = ("rl", "rl-gen", "iml", "iml-gen", "iml-end", "iml-desc", "iml-search")
 CLASSES = ("guarantee", "safety", "obligation", "recurrence", "persistence", "reactivity")
 
 #: The paper's figures (SPEC §6, percent): machine-generated and human-written test sets.

@@ -15,6 +15,12 @@ weighted rows of :meth:`PseudoGold.replay_buffer` (``J = J_IML + α J_GEN``). We
 - ``"reward"`` — split in proportion to the rewards;
 - ``"best"`` — the best-ranked formula only (classic IML's single pseudo-gold).
 
+:func:`edit_round` adds a local search to the sampling: the one-edit neighbours of each
+command's best formula (``ltl.neighbours``) that accept its demonstrations, the ``top`` most
+probable under a prior (the describer's ``log p(x | z)``), are rewarded and offered to the
+memory: a remembered ``house | (house | house)`` reaches ``house | (flag | house)``, which
+sampling from a parser settled on three slots rarely writes.
+
 >>> from ltl_torchrl.ltl import parse
 >>> m = PseudoGold(size=2)
 >>> fs = [parse("F apple"), parse("G apple"), parse("F pear"), parse("flag")]
@@ -36,12 +42,15 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 from torchrl.objectives import LossModule
 
+from ltl_torchrl.envs.parse_env import FormulaRewards
 from ltl_torchrl.ltl import Formula, Vocabulary, parse
 from ltl_torchrl.models.describer import Describer
 
 WEIGHTINGS = ("uniform", "reward", "best")
 #: ``score(commands, formulas, rewards) -> one rank per pair`` (higher is better)
 Score = Callable[[list[int], list[Formula], list[float]], Sequence[float] | torch.Tensor]
+#: ``prior(commands, formulas) -> one value per pair`` (higher is tried first)
+Prior = Callable[[list[int], list[Formula]], torch.Tensor]
 
 
 class PseudoGold:
@@ -162,6 +171,37 @@ class PseudoGold:
         self.keep = int(state.get("keep", self.size))
         self.memory = {int(c): {parse(e[0]): (float(e[1]), float(e[-1])) for e in items}
                        for c, items in state["memory"].items()}
+
+
+def edit_round(memory: PseudoGold, edit: Callable[[Formula], list[Formula]],
+               rewards: FormulaRewards, prior: Prior, top: int, score: Score | None = None
+               ) -> dict[str, float]:
+    """One round of local search around the memory (module doc): for each remembered command,
+    the neighbours ``edit(best)`` of its best formula that are not remembered and accept its
+    demonstrations (``rewards.accepted``, cheap), the ``top`` best by ``prior``, are rewarded
+    by ``rewards`` (the planner) and offered to ``memory.update`` with ``score``. Returns
+    counts for the logs: accepted neighbours, rewarded, entered."""
+    cs: list[int] = []
+    fs: list[Formula] = []
+    for c in sorted(memory.memory):
+        known = memory.memory[c]
+        for g in edit(memory.formulas(c, 1)[0][0]):
+            if g not in known and rewards.accepted(c, g):
+                cs.append(c)
+                fs.append(g)
+    counts = {"edit_accepted": float(len(fs)), "edit_rewarded": 0.0, "edit_added": 0.0}
+    if not fs:
+        return counts
+    p = prior(cs, fs).tolist()
+    by_command: dict[int, list[int]] = {}
+    for i, c in enumerate(cs):
+        by_command.setdefault(c, []).append(i)
+    pick = [i for rows in by_command.values()
+            for i in sorted(rows, key=lambda j: -p[j])[:top]]
+    pc, pf = [cs[i] for i in pick], [fs[i] for i in pick]
+    counts["edit_rewarded"] = float(len(pick))
+    counts["edit_added"] = float(memory.update(pc, pf, rewards(pc, pf), score))
+    return counts
 
 
 class DescriberLoss(LossModule):

@@ -13,6 +13,7 @@ True
 """
 
 from .automaton import DFA, accepts_cached, dfa_for
+from .edits import neighbours
 from .equivalence import distinguishing_trace, equivalent
 from .formula import FALSE, TRUE, And, Atom, F, Formula, G, Not, Or, U, X, conj, disj
 from .parser import LTLSyntaxError, from_rpn, parse
@@ -58,7 +59,8 @@ __all__ = [
     "PAPER_CLASS_COUNTS", "PRECEDENCE", "PROPOSITIONS", "TRUE", "UNARY", "And", "Atom", "F",
     "Formalism", "Formula", "G", "LTLSyntaxError", "Not", "Or", "U", "Vocabulary", "X",
     "accepts", "accepts_cached", "conj", "dfa_for", "disj", "distinguishing_trace",
-    "equivalent", "final", "from_rpn", "ground", "guarantee", "normalize", "obligation",
+    "equivalent", "final", "from_rpn", "ground", "guarantee", "neighbours", "normalize",
+    "obligation",
     "parse", "persistence", "progress", "reactivity", "recurrence", "safety", "sample_formula",
     "sample_general", "sample_mixed", "sample_prop", "syntactic_class",
 ]

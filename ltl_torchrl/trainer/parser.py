@@ -93,6 +93,8 @@ class WeakConfig:
     fit_passes: int = 4  # iml: passes over the memory after each exploration round
     describe: float = 0.0  # iml: λ, rank the memory by log R + λ log p(x | z) (0: by R)
     memory_keep: int = 0  # iml: formulas ranked per command, the `memory` best trained (0: memory)
+    edits: int = 0  # iml: neighbours of each best formula rewarded per epoch, chosen by the
+    #                 describer (0: off; needs describe > 0)
 
 
 @dataclass

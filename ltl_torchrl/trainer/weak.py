@@ -17,7 +17,10 @@ the planner's mean likelihood of the demonstrated actions; cached per (command, 
   ``weak.describe`` λ > 0 the memory ranks accepted formulas by ``log R + λ log p(x | z)``,
   ``p(x | z)`` from a :class:`~ltl_torchrl.models.describer.Describer` fitted to the memory
   before each fit (a generative ranker: formulas that leave out what the command says rank
-  lower), and keeps ``weak.memory_keep`` of them for re-ranking.
+  lower), and keeps ``weak.memory_keep`` of them for re-ranking. With ``weak.edits`` k > 0,
+  a local search follows (:func:`~ltl_torchrl.losses.iml.edit_round`): the k accepted
+  one-edit neighbours of each command's best formula that the describer finds likeliest are
+  rewarded and offered to the memory.
 
 Schedules per epoch: the curriculum on the sampling budget (``budget_start`` tokens, +
 ``budget_step`` every ``budget_every`` epochs), ε from ``epsilon`` to ``epsilon_final``, α
@@ -44,9 +47,9 @@ from ltl_torchrl.collectors import make_collector
 from ltl_torchrl.data import Command
 from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv
 from ltl_torchrl.losses import SupervisedLoss
-from ltl_torchrl.losses.iml import WEIGHTINGS, DescriberLoss, PseudoGold
+from ltl_torchrl.losses.iml import WEIGHTINGS, DescriberLoss, PseudoGold, edit_round
 from ltl_torchrl.losses.reinforce import BASELINES, ParserReinforce
-from ltl_torchrl.ltl import Formula, Vocabulary
+from ltl_torchrl.ltl import Formula, Vocabulary, neighbours
 from ltl_torchrl.ltl.tokens import PAD
 from ltl_torchrl.models import (
     CompositionalPlanner,
@@ -95,6 +98,10 @@ def check(cfg: Config) -> None:
         raise ConfigError(f"weak.describe must be >= 0, got {w.describe}")
     if w.describe > 0 and cfg.method != "iml":
         raise ConfigError("weak.describe > 0 ranks the IML memory: it needs method=iml")
+    if w.edits < 0:
+        raise ConfigError(f"weak.edits must be >= 0, got {w.edits}")
+    if w.edits > 0 and w.describe <= 0:
+        raise ConfigError("weak.edits > 0 searches with the describer: it needs weak.describe > 0")
     if w.memory_keep and w.memory_keep < w.memory:
         raise ConfigError(f"weak.memory_keep must be 0 or >= weak.memory={w.memory}, got "
                           f"{w.memory_keep}")
@@ -149,14 +156,13 @@ def show_executions(parser: Parser, planner: CompositionalPlanner, commands: Seq
         logger, planner, parser.parse(sentences, mode="greedy"), maps, step, tag="val/exec")
 
 
-def describer_rank(describer: Describer, lam: float, vocab: Vocabulary, tokens: torch.Tensor,
-                   max_len: int, chunk: int = 1024):
-    """``score(commands, formulas, rewards)`` for :class:`PseudoGold`: ``log R + λ log p(x | z)``
-    of accepted formulas under the describer; ``tokens`` are the commands' word ids."""
+def describer_prior(describer: Describer, vocab: Vocabulary, tokens: torch.Tensor,
+                    max_len: int, chunk: int = 1024):
+    """``prior(commands, formulas)``: ``[N]`` ``log p(x | z)`` under the describer in eval
+    mode; ``tokens`` are the commands' word ids."""
 
     @torch.no_grad()
-    def score(commands: list[int], formulas: list[Formula], rewards: list[float]
-              ) -> torch.Tensor:
+    def prior(commands: list[int], formulas: list[Formula]) -> torch.Tensor:
         was = describer.training
         describer.eval()
         logp = []
@@ -167,9 +173,16 @@ def describer_rank(describer: Describer, lam: float, vocab: Vocabulary, tokens: 
                 logp.append(describer.log_prob(z, x[:, : int((x != PAD).sum(-1).max())]))
         finally:
             describer.train(was)
-        return torch.tensor(rewards).log() + lam * torch.cat(logp)
+        return torch.cat(logp)
 
-    return score
+    return prior
+
+
+def describer_rank(prior, lam: float):
+    """``score(commands, formulas, rewards)`` for :class:`PseudoGold`: ``log R + λ log p(x | z)``
+    of accepted formulas, ``log p`` from :func:`describer_prior`."""
+    return lambda commands, formulas, rewards: (torch.tensor(rewards).log()
+                                                + lam * prior(commands, formulas))
 
 
 class _State:
@@ -241,7 +254,13 @@ def train(cfg: Config) -> dict:
     if w.describe > 0:
         describer = Describer(len(parser.formulas), len(parser.words))
         describe_loss, describe_params = DescriberLoss(describer), list(describer.parameters())
-        rank = describer_rank(describer, w.describe, parser.formulas, tokens, cfg.model.max_len)
+        prior = describer_prior(describer, parser.formulas, tokens, cfg.model.max_len)
+        rank = describer_rank(prior, w.describe)
+        atoms = parser.formulas.atoms
+        joins = [op for op in ("|", "&") if op in parser.formulas.index]
+
+        def edit(f: Formula) -> list[Formula]:
+            return neighbours(f, atoms, joins, max_size=cfg.model.max_len)
         params = params + describe_params
 
     def train_epoch(epoch: int, optim) -> dict[str, float]:
@@ -284,6 +303,10 @@ def train(cfg: Config) -> dict:
                 fit(describe_loss, describe_params)
                 memory.rescore(rank)
                 sums["describe_s"] = time.monotonic() - t0
+                if w.edits:
+                    t0 = time.monotonic()
+                    add(edit_round(memory, edit, rewards, prior, w.edits, rank), 1)
+                    sums["edit_s"] = time.monotonic() - t0
             t0 = time.monotonic()
             iml_loss.gen_coeff = s["gen_coeff"]
             fit(iml_loss, parser_params)

@@ -182,3 +182,34 @@ def test_describer_learns_that_a_formula_naming_every_object_explains_the_comman
     with torch.no_grad():
         lp = d.log_prob(zc, sentence.expand(len(cands), -1))
     assert int(lp.argmax()) == 0, dict(zip(cands, lp.tolist(), strict=True))
+
+
+def test_edit_round_rewards_the_likeliest_accepted_neighbours_of_each_best_formula():
+    """The local search tries only neighbours that accept the demonstrations, the ``top`` most
+    probable under the prior, pays the scorer for those alone, and skips commands without a
+    memory."""
+    from ltl_torchrl.losses.iml import edit_round
+    from ltl_torchrl.ltl import BASE_ATOMS, neighbours
+
+    to_flag = [{"closer_flag"}, {"closer_flag", "flag"}]
+    scored = []
+
+    def scorer(cs, fs):
+        scored.extend(fs)
+        return torch.full((len(fs),), 0.5)
+
+    rewards = FormulaRewards([[to_flag], [to_flag]], scorer)
+    m = PseudoGold(size=2, keep=4)
+    m.update([0], [parse("flag | flag")], [0.5])
+    # the prior likes `... & house` best (which the demonstration rejects: the house is never
+    # reached), then short formulas naming the house: `flag | house` and `house | flag` win
+    prior = lambda cs, fs: torch.tensor(  # noqa: E731
+        [("house" in f.atoms()) * (1.0 + 10.0 * (f.op == "&")) - 0.01 * f.size for f in fs])
+    counts = edit_round(m, lambda f: neighbours(f, BASE_ATOMS), rewards, prior, top=2)
+    assert counts["edit_rewarded"] == 2 == len(scored) and counts["edit_added"] == 2
+    assert counts["edit_accepted"] > 2
+    assert all(rewards.accepted(0, f) and "house" in f.atoms() and f.size == 3 for f in scored)
+    assert len(m.memory) == 1 and len(m.memory[0]) == 3  # command 1 has no memory: not searched
+    # the rewarded formulas are remembered, so the next round tries others
+    edit_round(m, lambda f: neighbours(f, BASE_ATOMS), rewards, prior, top=2)
+    assert len(set(scored)) == len(scored) == 4

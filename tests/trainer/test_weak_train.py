@@ -49,6 +49,7 @@ def cfg(data_dir, out, name, **over):
     ("iml", {}), ("reinforce", {}),
     ("iml", {"early_factor": 0.0, "size_decay": 0.97}),  # the reward's factors
     ("iml", {"describe": 1.0, "memory_keep": 8}),  # the memory ranked by the describer
+    ("iml", {"describe": 1.0, "memory_keep": 8, "edits": 2}),  # ... and searched around
 ])
 def test_tiny_weak_run_raises_validation_exec(data_dir, tmp_path, method, weak):
     result = run_stage("parser", cfg(data_dir, tmp_path, method, method=method, weak=weak))
@@ -63,6 +64,9 @@ def test_tiny_weak_run_raises_validation_exec(data_dir, tmp_path, method, weak):
         assert nll[-1] < nll[0], nll
         state = torch.load(tmp_path / method / "checkpoint.pt", weights_only=False)["state"]
         assert state["describer"] and state["memory"]["keep"] == weak["memory_keep"]
+    if weak.get("edits"):  # the local search found accepted neighbours the memory kept
+        added = [h["train/edit_added"] for h in result["history"]]
+        assert sum(added) > 0 and all("train/edit_s" in h for h in result["history"]), added
 
 
 def _strip(src, dst):
@@ -123,6 +127,8 @@ def test_rerun_resumes_with_the_memory(data_dir, tmp_path, capsys):
     (dict(weak={"describe": -1.0}), "weak.describe"),
     (dict(method="reinforce", weak={"describe": 1.0}), "needs method=iml"),
     (dict(weak={"memory": 4, "memory_keep": 2}), "weak.memory_keep"),
+    (dict(weak={"edits": 2}), "needs weak.describe > 0"),
+    (dict(weak={"edits": -1, "describe": 1.0}), "weak.edits must be"),
 ])
 def test_bad_weak_settings_fail_before_training(data_dir, tmp_path, over, message):
     with pytest.raises(ConfigError, match=message):
