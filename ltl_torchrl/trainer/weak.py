@@ -47,7 +47,7 @@ from ltl_torchrl.collectors import make_collector
 from ltl_torchrl.data import Command
 from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv
 from ltl_torchrl.losses import SupervisedLoss
-from ltl_torchrl.losses.iml import WEIGHTINGS, DescriberLoss, PseudoGold, edit_round
+from ltl_torchrl.losses.iml import WEIGHTINGS, DescriberLoss, Prior, PseudoGold, edit_round
 from ltl_torchrl.losses.reinforce import BASELINES, ParserReinforce
 from ltl_torchrl.ltl import Formula, Vocabulary, neighbours
 from ltl_torchrl.ltl.tokens import PAD
@@ -178,7 +178,7 @@ def describer_prior(describer: Describer, vocab: Vocabulary, tokens: torch.Tenso
     return prior
 
 
-def describer_rank(prior, lam: float):
+def describer_rank(prior: Prior, lam: float):
     """``score(commands, formulas, rewards)`` for :class:`PseudoGold`: ``log R + λ log p(x | z)``
     of accepted formulas, ``log p`` from :func:`describer_prior`."""
     return lambda commands, formulas, rewards: (torch.tensor(rewards).log()

@@ -35,7 +35,7 @@ def test_max_size_and_joins_limit_the_moves():
 
 @settings(max_examples=60, deadline=None)
 @given(formulas(formalism=PAPER, max_leaves=5))
-def test_every_move_that_does_not_shrink_can_be_undone(f):
+def test_every_join_and_rename_names_one_new_atom_and_a_drop_undoes_a_join(f):
     n = neighbours(f, ABC)
     assert f not in n and len(set(n)) == len(n)
     for g in n:
