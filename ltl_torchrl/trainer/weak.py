@@ -33,6 +33,7 @@ the greedy parses of two validation commands (``val/exec/<i>``).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import pickle
 import time
@@ -256,12 +257,10 @@ def train(cfg: Config) -> dict:
         describe_loss, describe_params = DescriberLoss(describer), list(describer.parameters())
         prior = describer_prior(describer, parser.formulas, tokens, cfg.model.max_len)
         rank = describer_rank(prior, w.describe)
-        atoms = parser.formulas.atoms
-        joins = [op for op in ("|", "&") if op in parser.formulas.index]
-
-        def edit(f: Formula) -> list[Formula]:
-            return neighbours(f, atoms, joins, max_size=cfg.model.max_len)
         params = params + describe_params
+        edit = functools.partial(neighbours, atoms=parser.formulas.atoms,
+                                 joins=[op for op in ("|", "&") if op in parser.formulas.index],
+                                 max_size=cfg.model.max_len)
 
     def train_epoch(epoch: int, optim) -> dict[str, float]:
         s = schedule(cfg, epoch)
