@@ -12,7 +12,8 @@ two ``torch.Generator`` derived from it for maps and for the oracle's tie-breaki
    command without ``demos`` demonstrations after ``max_tries`` maps is replaced by a new
    sample (counted in the stats). All pending commands are searched together, in rounds.
 3. Split 70/15/15 by command, grouping commands by formula so that no test formula occurs in
-   train or val (and, for the open variant, grouping by phrasing too where the data allow it).
+   train or val (and, for the open variant, grouping by phrasing too where the data allow it,
+   split per class and object count so that each split keeps their mix).
 
 Examples:
     >>> ds = generate(num_commands=6, demos=2, seed=0)
@@ -102,8 +103,8 @@ def generate(
         max_tries: maps drawn for a command before it is replaced by a new sample.
         horizon: longest demonstration (SPEC §2: 20 steps).
         negation: enable the grammar's negation productions.
-        disjoint_phrasings: also keep test phrasings out of training where possible (default:
-            for the open variant only).
+        disjoint_phrasings: also keep test phrasings out of training where possible, splitting
+            per class and object count (default: for the open variant only).
         progress: show a tqdm bar over completed commands.
     """
     if variant not in VARIANTS:
@@ -186,8 +187,13 @@ def generate(
     ]
     if disjoint_phrasings is None:
         disjoint_phrasings = variant == "open"
-    phrasings = [s.sample.phrasing for s in slots] if disjoint_phrasings else None
-    assignment, split_report = assign_splits([c.formula for c in commands], rng, phrasings)
+    phrasings = strata = None
+    if disjoint_phrasings:  # split per class and object count, so that no split is skewed
+        phrasings = [s.sample.phrasing for s in slots]
+        strata = [f"{s.sample.cls}/{sum(s.required)}" for s in slots]
+    assignment, split_report = assign_splits(
+        [c.formula for c in commands], rng, phrasings, strata=strata
+    )
     splits = {
         name: [c for c, a in zip(commands, assignment, strict=True) if a == name] for name in SPLITS
     }
@@ -227,9 +233,16 @@ def assign_splits(
     rng: random.Random,
     phrasings: Sequence[tuple] | None = None,
     fractions: dict[str, float] = SPLIT_FRACTIONS,
+    strata: Sequence[str] | None = None,
 ) -> tuple[list[str], dict]:
     """A split name per command: sizes by ``fractions`` (val and test rounded, train the rest),
     with every formula in one split only, unless the sizes force otherwise.
+
+    With ``strata`` (a label per command: ``generate`` uses its class and object count) each
+    stratum is split on its own, in sorted order, so every split keeps the strata's
+    proportions. Holding phrasings out without strata fills test with the rare, long phrasings
+    (docs/weak.md, session 15). Class and object count are properties of the formula, so the
+    formula guarantees below hold across strata too.
 
     Commands are grouped by formula (and, when ``phrasings`` are given, also by phrasing key:
     the connected components of "shares a formula or a phrasing"). Groups are visited in a
@@ -243,6 +256,23 @@ def assign_splits(
     Returns the assignment and a report: distinct test formulas, how many of them also occur in
     train or val, and the same for val against train.
     """
+    split = ["train"] * len(formulas)
+    groups: dict[str, list[int]] = {}
+    for i, label in enumerate(strata if strata is not None else [""] * len(formulas)):
+        groups.setdefault(label, []).append(i)
+    for label in sorted(groups):
+        idx = groups[label]
+        part = _assign(
+            [formulas[i] for i in idx], rng,
+            None if phrasings is None else [phrasings[i] for i in idx], fractions,
+        )
+        for i, name in zip(idx, part, strict=True):
+            split[i] = name
+    return split, _overlap_report(formulas, split)
+
+
+def _assign(formulas, rng, phrasings, fractions) -> list[str]:
+    """:func:`assign_splits` within one stratum."""
     n = len(formulas)
     size = {s: int(n * fractions[s] + 0.5) for s in ("val", "test")}
     size["train"] = n - size["val"] - size["test"]
@@ -278,7 +308,7 @@ def assign_splits(
                 room[name] -= len(take)
                 if not room[name]:
                     break
-    return split, _overlap_report(formulas, split)
+    return split
 
 
 def _components(formulas: Sequence[str], phrasings: Sequence[tuple]) -> list[list[int]]:

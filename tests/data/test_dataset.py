@@ -109,14 +109,19 @@ def test_assign_splits_reports_forced_overlap():
     assert overlap == 1  # the overlap is reported, not hidden
 
 
-def test_assign_splits_keeps_phrasings_disjoint_when_possible():
+@pytest.fixture(scope="module")
+def open_samples():
     rng, seen, samples = random.Random(2), set(), []
     while len(samples) < 600:  # open-grammar commands, distinct sentences as generate() keeps
         s = OPEN_GRAMMAR.sample(rng)
         if s.sentence not in seen:
             seen.add(s.sentence)
             samples.append(s)
-    formulas, phrasings = [s.formula for s in samples], [s.phrasing for s in samples]
+    return samples
+
+
+def test_assign_splits_keeps_phrasings_disjoint_when_possible(open_samples):
+    formulas, phrasings = [s.formula for s in open_samples], [s.phrasing for s in open_samples]
 
     def seen_phrasings(split):
         train = {p for p, a in zip(phrasings, split, strict=True) if a == "train"}
@@ -128,6 +133,33 @@ def test_assign_splits_keeps_phrasings_disjoint_when_possible():
     by_formula_only, _ = assign_splits(formulas, random.Random(3))
     assert seen_phrasings(by_formula_only) > 30  # a formula-only split shares many phrasings
     assert seen_phrasings(split) <= 5  # grouped by phrasing too, (almost) none are shared
+
+
+def test_assign_splits_strata_keep_the_mix_that_phrasings_alone_skew(open_samples):
+    formulas, phrasings = [s.formula for s in open_samples], [s.phrasing for s in open_samples]
+    strata = [f"{s.cls}/{len(parse(s.formula).atoms())}" for s in open_samples]
+
+    def mix(split, name):  # mean object count and the share of each class in one split
+        rows = [(s.cls, len(parse(s.formula).atoms()))
+                for s, a in zip(open_samples, split, strict=True) if a == name]
+        classes = Counter(c for c, _ in rows)
+        return sum(k for _, k in rows) / len(rows), {c: n / len(rows) for c, n in classes.items()}
+
+    skewed, _ = assign_splits(formulas, random.Random(3), phrasings)
+    assert mix(skewed, "test")[0] > mix(skewed, "train")[0] + 0.5  # test: the long phrasings
+    split, report = assign_splits(formulas, random.Random(3), phrasings, strata=strata)
+    assert abs(Counter(split)["test"] - 90) <= 6 and abs(Counter(split)["val"] - 90) <= 6
+    for name in ("val", "test"):
+        objects, classes = mix(split, name)
+        assert abs(objects - mix(split, "train")[0]) < 0.2
+        assert all(abs(share - mix(split, "train")[1].get(c, 0)) < 0.05
+                   for c, share in classes.items())
+    for label in set(strata):  # each stratum split 70/15/15 on its own
+        n = strata.count(label)
+        held = sum(a == "test" for a, t in zip(split, strata, strict=True) if t == label)
+        assert held <= int(0.15 * n + 0.5)
+    # forced only where one formula outgrows its stratum's room (the commonest one-object ones)
+    assert report["test_formulas_in_train_or_val"] <= 0.1 * report["test_formulas"]
 
 
 def test_open_variant_stats_and_phrasing_report(open_set):
