@@ -161,6 +161,13 @@ def test_assign_splits_strata_keep_the_mix_that_phrasings_alone_skew(open_sample
     # forced only where one formula outgrows its stratum's room (the commonest one-object ones)
     assert report["test_formulas_in_train_or_val"] <= 0.1 * report["test_formulas"]
 
+    def seen(split):  # test commands whose phrasing also occurs in train
+        train = {p for p, a in zip(phrasings, split, strict=True) if a == "train"}
+        return sum(1 for p, a in zip(phrasings, split, strict=True) if a == "test" and p in train)
+
+    by_formula_only, _ = assign_splits(formulas, random.Random(3), strata=strata)
+    assert seen(split) < 0.8 * seen(by_formula_only)  # phrasings are still held out
+
 
 def test_open_variant_stats_and_phrasing_report(open_set):
     stats = open_set.stats
