@@ -59,10 +59,12 @@ PAPER_STATS = {  # paper §5 / Table 1, the 1,000 machine-generated commands
 
 @dataclass
 class Dataset:
-    """Generated splits (``train``/``val``/``test`` lists of :class:`Command`) and statistics."""
+    """Generated splits (``train``/``val``/``test`` lists of :class:`Command`) and statistics;
+    with disjoint phrasings also each command's phrasing key by id (not saved to the files)."""
 
     splits: dict[str, list[Command]]
     stats: dict = field(default_factory=dict)
+    phrasings: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     def save(self, directory: str | os.PathLike) -> None:
         """Write ``{train,val,test}.jsonl`` and ``stats.json`` (byte-identical per seed)."""
@@ -222,7 +224,8 @@ def generate(
         train_keys = {p for p, a in zip(phrasings, assignment, strict=True) if a == "train"}
         stats["split_overlap"]["test_phrasings"] = len(test_keys)
         stats["split_overlap"]["test_phrasings_in_train"] = len(test_keys & train_keys)
-    return Dataset(splits, stats)
+    keys = {} if phrasings is None else {c.id: p for c, p in zip(commands, phrasings, strict=True)}
+    return Dataset(splits, stats, keys)
 
 
 # ---- splits ----------------------------------------------------------------------------------

@@ -120,19 +120,20 @@ def open_samples():
     return samples
 
 
+def seen_phrasings(phrasings, split):
+    """Test commands whose phrasing also occurs in train."""
+    train = {p for p, a in zip(phrasings, split, strict=True) if a == "train"}
+    return sum(1 for p, a in zip(phrasings, split, strict=True) if a == "test" and p in train)
+
+
 def test_assign_splits_keeps_phrasings_disjoint_when_possible(open_samples):
     formulas, phrasings = [s.formula for s in open_samples], [s.phrasing for s in open_samples]
-
-    def seen_phrasings(split):
-        train = {p for p, a in zip(phrasings, split, strict=True) if a == "train"}
-        return sum(1 for p, a in zip(phrasings, split, strict=True) if a == "test" and p in train)
-
     split, report = assign_splits(formulas, random.Random(3), phrasings)
     assert Counter(split) == {"train": 420, "val": 90, "test": 90}
     assert report["test_formulas_in_train_or_val"] == 0  # formulas: a hard constraint
     by_formula_only, _ = assign_splits(formulas, random.Random(3))
-    assert seen_phrasings(by_formula_only) > 30  # a formula-only split shares many phrasings
-    assert seen_phrasings(split) <= 5  # grouped by phrasing too, (almost) none are shared
+    assert seen_phrasings(phrasings, by_formula_only) > 30  # formula-only: many shared
+    assert seen_phrasings(phrasings, split) <= 5  # grouped by phrasing: (almost) none shared
 
 
 def test_assign_splits_strata_keep_the_mix_that_phrasings_alone_skew(open_samples):
@@ -149,31 +150,33 @@ def test_assign_splits_strata_keep_the_mix_that_phrasings_alone_skew(open_sample
     assert mix(skewed, "test")[0] > mix(skewed, "train")[0] + 0.5  # test: the long phrasings
     split, report = assign_splits(formulas, random.Random(3), phrasings, strata=strata)
     assert abs(Counter(split)["test"] - 90) <= 6 and abs(Counter(split)["val"] - 90) <= 6
+    train_objects, train_classes = mix(split, "train")
     for name in ("val", "test"):
         objects, classes = mix(split, name)
-        assert abs(objects - mix(split, "train")[0]) < 0.2
-        assert all(abs(share - mix(split, "train")[1].get(c, 0)) < 0.05
-                   for c, share in classes.items())
+        assert abs(objects - train_objects) < 0.2
+        assert all(abs(share - train_classes.get(c, 0)) < 0.05 for c, share in classes.items())
     for label in set(strata):  # each stratum split 70/15/15 on its own
         n = strata.count(label)
         held = sum(a == "test" for a, t in zip(split, strata, strict=True) if t == label)
         assert held <= int(0.15 * n + 0.5)
     # forced only where one formula outgrows its stratum's room (the commonest one-object ones)
     assert report["test_formulas_in_train_or_val"] <= 0.1 * report["test_formulas"]
-
-    def seen(split):  # test commands whose phrasing also occurs in train
-        train = {p for p, a in zip(phrasings, split, strict=True) if a == "train"}
-        return sum(1 for p, a in zip(phrasings, split, strict=True) if a == "test" and p in train)
-
     by_formula_only, _ = assign_splits(formulas, random.Random(3), strata=strata)
-    assert seen(split) < 0.8 * seen(by_formula_only)  # phrasings are still held out
+    held_out = seen_phrasings(phrasings, split) < 0.8 * seen_phrasings(phrasings, by_formula_only)
+    assert held_out  # within the strata, phrasings are still held out
 
 
-def test_open_variant_stats_and_phrasing_report(open_set):
+def test_open_variant_stats_and_phrasing_report(open_set, machine):
     stats = open_set.stats
     assert stats["variant"] == "open" and stats["num_commands"] == 20
     assert "test_phrasings_in_train" in stats["split_overlap"]
     assert stats["lexicon_size"] > 40  # a broader lexicon than the machine grammar's 37 words
+    keys = open_set.phrasings  # each command's phrasing key, the one the split held out
+    assert set(keys) == {c.id for c in all_commands(open_set)} and not machine.phrasings
+    train = {keys[c.id] for c in open_set.splits["train"]}
+    unseen = {keys[c.id] for c in open_set.splits["test"]} - train
+    assert len(unseen) == stats["split_overlap"]["test_phrasings"] - stats["split_overlap"][
+        "test_phrasings_in_train"]
 
 
 def test_stats_and_table(machine):
