@@ -31,7 +31,10 @@ reproduce: $(STAMP)
 		run.name=reproduce-planner run.export=runs/reproduce/planner-narrow.pt
 	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.trainer --config-name planner_wide \
 		dagger.init=runs/reproduce-planner/dagger.pt \
-		run.name=reproduce-planner-wide run.export=runs/reproduce/planner.pt
+		run.name=reproduce-planner-wide run.export=runs/reproduce/planner-wide.pt
+	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.trainer --config-name planner_more \
+		model.init=runs/reproduce/planner-wide.pt dagger.init=runs/reproduce-planner/dagger.pt \
+		run.name=reproduce-planner-more run.export=runs/reproduce/planner.pt
 	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.trainer name=reproduce \
 		parser.weak.planner=runs/reproduce/planner.pt eval.planner=runs/reproduce/planner.pt \
 		parser.run.name=reproduce-parser parser.run.export=runs/reproduce/parser-iml-gen.pt \

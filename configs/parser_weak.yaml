@@ -24,7 +24,8 @@ loss:
   gen_coeff: 0.1            # α of J_GEN
 
 weak:                       # ltl_torchrl/trainer/parser.py:WeakConfig
-  planner: checkpoints/planner.pt
+  planner: checkpoints/planner-wide.pt  # the reward's planner of the committed weak parsers
+                            #   (released sessions 10-15; checkpoints/planner.pt executes, Plan)
   reward: planner           # planner: R(z, E) of SPEC §5 | accept: 1 when all demos accepted
   early_factor: 1.0         # R * this when z accepts a demo before its last step (an
                             #   episode under z would stop there, SPEC §2); 1: SPEC §5

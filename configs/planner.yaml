@@ -1,8 +1,9 @@
 # Planner pretraining (SPEC §4): python -m ltl_torchrl.trainer --config-name planner
 # Defaults: the recipe of checkpoints/planner-narrow.pt (session 7; released until session 10): a memory
 # of the cells seen, 10 epochs of imitation of the oracle, then 8 DAgger rounds taught by the
-# window-limited expert (~2 h on 2 cores). Its runs/planner/dagger.pt then teaches the released
-# checkpoints/planner.pt: --config-name planner_wide.
+# window-limited expert (~2 h on 2 cores). Its runs/planner/dagger.pt then teaches the wide
+# student checkpoints/planner-wide.pt (--config-name planner_wide), which --config-name
+# planner_more fine-tunes into the released checkpoints/planner.pt.
 # checkpoints/planner-nomemory.pt: model.memory_hidden=0 dagger.rounds=0 run.export=checkpoints/planner-nomemory.pt
 # (imitation only, 37 min).
 # Every value of the schema (ltl_torchrl/trainer/planner.py: Config) is named here once.
@@ -90,7 +91,7 @@ optim:
 
 train:
   total_frames: 5000000
-  max_minutes: 0  # A2C/PPO budget after imitation (resumes count); 0: none, as checkpoints/planner.pt and planner-narrow.pt
+  max_minutes: 0  # A2C/PPO budget after imitation (resumes count); 0: none, as every released planner since session 3
                   # (fine-tuning measured neutral to harmful, docs/planner.md); RL only: 42
   minibatches: 16  # 16 updates of 128 frames per 2048-frame batch (released: 1 update)
   epochs: 2  # passes over each batch (checkpoints/planner-a2c.pt: 1)

@@ -1,6 +1,7 @@
-# The released checkpoints/planner.pt (session 9, released in session 10), second stage:
+# checkpoints/planner-wide.pt (session 9; released as planner.pt in sessions 10-15), second stage:
 #   python -m ltl_torchrl.trainer --config-name planner          # first: runs/planner/dagger.pt
 #   python -m ltl_torchrl.trainer --config-name planner_wide     # then this, ~70 min on 2 cores
+#   python -m ltl_torchrl.trainer --config-name planner_more     # then the released planner.pt
 # A student twice as wide (3.3 M parameters) trained on the first stage's 80,000 oracle
 # demonstrations and its 8 rounds of window-expert labels (dagger.init, as round -1): 6 epochs
 # of behaviour cloning, then one DAgger round of its own and 2 epochs (docs/planner.md).
@@ -23,4 +24,4 @@ dagger:
 
 run:
   name: planner-wide
-  export: checkpoints/planner.pt
+  export: checkpoints/planner-wide.pt

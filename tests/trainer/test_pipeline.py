@@ -121,7 +121,7 @@ def test_make_reproduce_commands_compose_to_valid_stage_configs():
     recipe = text.split("\nreproduce:")[1].split("\n\n")[0]
     commands = [shlex.split(line.split("-m ltl_torchrl.trainer", 1)[1])
                 for line in recipe.splitlines() if "-m ltl_torchrl.trainer" in line]
-    assert len(commands) == 3
+    assert len(commands) == 4
     seen = []
     for args in commands:
         name = "pipeline"
@@ -129,22 +129,27 @@ def test_make_reproduce_commands_compose_to_valid_stage_configs():
             name, args = args[1], args[2:]
         raw = _compose(name, args)
         seen.append((raw.pop("stage"), raw))
-    assert [stage for stage, _ in seen] == ["planner", "planner", "pipeline"]
-    narrow, wide = (validate(raw, stage_module("planner").Config, "planner")
-                    for _, raw in seen[:2])
-    assert wide.dagger.init == f"{narrow.run.root}/{narrow.run.name}/dagger.pt"
+    assert [stage for stage, _ in seen] == ["planner", "planner", "planner", "pipeline"]
+    narrow, wide, more = (validate(raw, stage_module("planner").Config, "planner")
+                          for _, raw in seen[:3])
+    rows = f"{narrow.run.root}/{narrow.run.name}/dagger.pt"
+    assert wide.dagger.init == more.dagger.init == rows
     assert wide.model.rnn_hidden > narrow.model.rnn_hidden
-    pipe = validate(seen[2][1], pipeline.Config, "pipeline")
+    assert more.model.init == wide.run.export and more.model.rnn_hidden == wide.model.rnn_hidden
+    assert more.imitation.demos > wide.imitation.demos
+    pipe = validate(seen[3][1], pipeline.Config, "pipeline")
     data, parser, skip, ev, rep = pipeline.stage_configs(pipe)
-    assert parser["weak"]["planner"] == ev["planner"] == wide.run.export
+    assert parser["weak"]["planner"] == ev["planner"] == more.run.export
     assert not skip and parser["method"] == "iml"
 
 
 @pytest.mark.parametrize("config_name, released", [("planner", "planner-narrow"),
-                                                    ("planner_wide", "planner")])
+                                                    ("planner_wide", "planner-wide"),
+                                                    ("planner_more", "planner")])
 def test_planner_yamls_are_the_recipes_of_the_committed_planners(config_name, released):
-    """`--config-name planner` (resp. `planner_wide`) with no overrides composes to the config
-    recorded beside `checkpoints/planner-narrow.pt` (resp. `planner.pt`), all but the `run`
+    """`--config-name planner` (resp. `planner_wide`, `planner_more`) with no overrides composes
+    to the config recorded beside `checkpoints/planner-narrow.pt` (resp. `planner-wide.pt`,
+    `planner.pt`), all but the `run`
     group, the logger and the path of the first stage's rows, so the documented commands are
     the ones that made them (and may rewrite them: `check_export`)."""
     import json

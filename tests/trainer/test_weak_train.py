@@ -169,7 +169,7 @@ def test_parser_weak_yaml_composes_to_valid_configs(overrides, name):
     raw.pop("stage")
     c = validate(raw, Config, "parser")
     assert c.run.name == name and c.run.export == f"checkpoints/{name}.pt"
-    assert c.weak.planner == "checkpoints/planner.pt" and c.model.dec_hidden == 128
+    assert c.weak.planner == "checkpoints/planner-wide.pt" and c.model.dec_hidden == 128
     p = pipe["parser"]
     assert p["method"] == "iml" and p["skip_if_checkpoint"] is False
     assert not p["run"]["export"].startswith("checkpoints/")  # make run keeps committed models
