@@ -139,7 +139,7 @@ def test_learning_curve_of_an_imitation_only_run_is_per_epoch(tmp_path, capsys):
     assert "no logged scalars" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("name", ["planner", "planner-narrow", "planner-nomemory"])
+@pytest.mark.parametrize("name", ["planner", "planner-wide", "planner-narrow", "planner-nomemory"])
 def test_committed_planners_reproduce_the_success_recorded_beside_them(name):
     """``checkpoints/<name>.pt`` on the 800-episode held-out set gives, greedily, the per-class
     rates its ``.json`` recorded when it was exported (so env, memory or planner changes that
