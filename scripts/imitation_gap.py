@@ -25,10 +25,17 @@ from ltl_torchrl.trainer.planner_utils import EnvConfig, make_demos
 
 @torch.no_grad()
 def imitation_metrics(loss: PlannerImitation, rows: TensorDict, batch: int = 500) -> dict:
-    """Mean imitation NLL and top-action accuracy over ``rows`` (batch means, equal batches)."""
-    out = [loss(rows[i: i + batch]) for i in range(0, len(rows), batch)]
-    return {k: float(torch.stack([o[k] for o in out]).mean()) for k in ("loss_imitation",
-                                                                        "accuracy")}
+    """Imitation NLL and top-action accuracy per labelled state of ``rows`` (the loss's
+    per-batch means, weighted by each batch's labelled states)."""
+    keys = ("loss_imitation", "accuracy")
+    total, states = dict.fromkeys(keys, 0.0), 0
+    for i in range(0, len(rows), batch):
+        part = rows[i: i + batch]
+        n = int((part["distance"] > 0).sum())  # the states the loss averages over
+        out = loss(part)
+        total = {k: total[k] + float(out[k]) * n for k in keys}
+        states += n
+    return {k: v / max(states, 1) for k, v in total.items()}
 
 
 def main() -> None:
