@@ -24,8 +24,9 @@ run: $(STAMP)
 	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.trainer
 
 # From scratch, planner included: the 64-unit planner (oracle demos, imitation, 8 window-expert
-# DAgger rounds; ~2 h), the wide planner taught from its DAgger data (~70 min), then the pipeline
-# against it (dataset, IML + generator, eval, report). Everything goes to runs/reproduce*.
+# DAgger rounds; ~2 h), the wide planner taught from its DAgger data (~70 min), the released
+# planner (stage 3), then the pipeline against it (dataset, the weakly supervised parser, eval,
+# report). Everything goes to runs/reproduce*.
 reproduce: $(STAMP)
 	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.trainer --config-name planner \
 		run.name=reproduce-planner run.export=runs/reproduce/planner-narrow.pt
@@ -37,8 +38,7 @@ reproduce: $(STAMP)
 		run.name=reproduce-planner-more run.export=runs/reproduce/planner.pt
 	OMP_NUM_THREADS=1 $(BIN)/python -m ltl_torchrl.trainer name=reproduce \
 		parser.weak.planner=runs/reproduce/planner.pt eval.planner=runs/reproduce/planner.pt \
-		parser.run.name=reproduce-parser parser.run.export=runs/reproduce/parser-iml-gen.pt \
-		parser.run.max_minutes=25
+		parser.run.name=reproduce-parser parser.run.export=runs/reproduce/parser-weak.pt
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do OMP_NUM_THREADS=1 $(BIN)/python $$b || exit 1; done

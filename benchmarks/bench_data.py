@@ -1,13 +1,13 @@
-"""Benchmark of the machine-generated dataset (SPEC §3): full generation time, and the oracle
-against plain exhaustive search on the same problems. Prints markdown tables.
+"""Benchmark of the machine-generated dataset (docs/spec.md §3): full generation time, and the
+oracle against plain exhaustive search on the same problems. Prints markdown tables.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_data.py [--skip-full] [--problems N]
 
 - Full dataset: ``generate(1000 commands, 3 demos, machine, seed 0)`` in process (imports
   excluded), target <= 60 s on 2 cores.
-- Oracle vs exhaustive: grammar formulas on SPEC §2 maps whose shortest demonstration has 1..6
-  steps. Exhaustive search is iterative deepening over all ``5**d`` action sequences, each
-  depth batched through the same ``world.step`` and the same vectorised DFA table
+- Oracle vs exhaustive: grammar formulas on docs/spec.md §2.5 maps whose shortest demonstration
+  has 1..6 steps. Exhaustive search is iterative deepening over all ``5**d`` action sequences,
+  each depth batched through the same ``world.step`` and the same vectorised DFA table
   (``TransitionCache``), so the comparison isolates the search strategy (BFS with dead-state
   pruning and duplicate merging vs enumeration). Both run in this process, on warm caches, and
   must agree on every length.

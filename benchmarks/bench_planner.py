@@ -5,7 +5,7 @@ tree schedule rebuilt each step as in a collector. Rates are formula-steps per s
 one process on one thread, best of ``--rounds`` alternating rounds. A last line times the
 training-style sequence mode (``[batch, steps]``, forward and backward). ``--memory H`` times a
 planner that also reads the memory of seen cells (``memory_hidden=H``); ``--hidden H`` sets the
-observation and GRU widths (SPEC §4: 64).
+observation and GRU widths (docs/spec.md §4.1: 64).
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_planner.py [--batch 256] [--steps 20]
         [--memory 64] [--hidden 64]

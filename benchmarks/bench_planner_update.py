@@ -1,4 +1,5 @@
-"""Planner A2C update cost: the session-1 update path against the current one, same batches.
+"""Planner A2C update cost: the original update path (``old``) against the current one
+(``new``), same batches.
 
 One training iteration after collection is step 1–2 (values, GAE) and 16 minibatch Adam steps
 (``configs/planner.yaml``). Both paths start from the same weights, take the same batches and

@@ -1,4 +1,4 @@
-# Dataset stage (SPEC §3): python -m ltl_torchrl.trainer --config-name data [key=value ...]
+# Dataset stage (docs/spec.md §3): python -m ltl_torchrl.trainer --config-name data [key=value ...]
 defaults:
   - hydra_defaults
   - _self_

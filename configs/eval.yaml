@@ -1,4 +1,5 @@
-# Evaluation stage (SPEC §6): python -m ltl_torchrl.trainer --config-name eval [key=value ...]
+# Evaluation stage (docs/spec.md §6):
+#   python -m ltl_torchrl.trainer --config-name eval [key=value ...]
 # Every key is checked against ltl_torchrl/eval/stage.py:Config (unknown keys fail).
 defaults:
   - hydra_defaults
@@ -11,7 +12,8 @@ planner: checkpoints/planner.pt   # for Plan; skipped (with a note) when the fil
 decode: beam                      # beam | greedy
 beam: 10
 random: true                      # add the Random baseline row
-classes: true                     # per-class rows in eval.md and report.md (the summary: overall rows)
+classes: true                     # per-class rows in eval.md and report.md (the summary:
+                                  # overall rows)
 seed: 0
 threads: 1
 

@@ -1,4 +1,5 @@
-# Parser stage (SPEC §5): python -m ltl_torchrl.trainer --config-name parser [key=value ...]
+# Parser stage (docs/spec.md §5):
+#   python -m ltl_torchrl.trainer --config-name parser [key=value ...]
 # Every key is checked against ltl_torchrl/trainer/parser.py:Config (unknown keys fail).
 defaults:
   - hydra_defaults
@@ -53,6 +54,7 @@ run:
   resume: true
   max_minutes: 20
   export: checkpoints/parser-${method}.pt   # the best-validation model (atomic writes)
+  overwrite: false          # true: the export may replace a released file in checkpoints/
 
 logger:
   wandb: true

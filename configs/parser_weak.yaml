@@ -26,7 +26,11 @@ loss:
 weak:                       # ltl_torchrl/trainer/parser.py:WeakConfig
   planner: checkpoints/planner-wide.pt  # the reward's planner of the committed weak parsers
                             #   (released sessions 10-15; checkpoints/planner.pt executes, Plan)
-  reward: planner           # planner: R(z, E) of SPEC §5 | accept: 1 when all demos accepted
+  reward: planner           # the demonstrator model of R(z, E): planner (the paper's) |
+                            #   rational | maxent (exact, data/demonstrators.py) | accept
+  demo_epsilon: 0.01        # rational / maxent: weight of off-model behaviour
+  maxent_slack: 2           # maxent: steps beyond each demo's length in the episode count
+  select: exec              # exported epoch: best validation exec (ties: reward) | reward
   early_factor: 1.0         # R * this when z accepts a demo before its last step (an
                             #   episode under z would stop there, SPEC §2); 1: SPEC §5
   size_decay: 1.0           # R(z, E) * size_decay ** (tokens of z): simplicity prior (1: off)
@@ -46,7 +50,11 @@ weak:                       # ltl_torchrl/trainer/parser.py:WeakConfig
                             #   describer fitted to the memory (docs/weak.md; 0: by R)
   memory_keep: 0            # iml: accepted formulas kept per command for ranking (0: memory)
   edits: 0                  # iml: one-edit neighbours of each command's best formula that the
-                            #   planner rewards per epoch, the describer's likeliest (0: off)
+                            #   reward scores per epoch, ranked by its factors and the
+                            #   describer (0: off)
+  mine: 0                   # iml: mined formulas per command seeding the memory (0: off)
+  mine_terms: 3             # iml: most temporal terms per mined formula
+  wraps: []                 # iml edits: unary operators that may wrap a subformula ([F, G])
 
 collector:                  # ltl_torchrl/collectors: single | multisync | ... (sync for RL)
   kind: single

@@ -16,14 +16,15 @@ data:                   # ltl_torchrl/trainer/data.py: Config
   seed: 0
 
 parser:                 # ltl_torchrl/trainer/parser.py: Config (+ skip_if_checkpoint)
-  method: iml           # IML + generator from demonstrations only (configs/parser_weak.yaml)
+  method: iml           # the recipe of checkpoints/parser-weak.pt (configs/parser_weak_rational.yaml)
   model: {enc_hidden: 64, dec_hidden: 128, attn_dim: 64, generator: true}
   optim: {lr: 2.0e-3, batch_size: 16, epochs: 30}
-  weak: {planner: checkpoints/planner.pt}
+  weak: {planner: checkpoints/planner.pt, reward: rational, early_factor: 0.01, mine: 16,
+         select: reward}
   run:
     name: pipeline-parser       # runs/pipeline-parser: resumable checkpoint + logs
-    export: runs/pipeline/parser-iml-gen.pt   # checkpoints/ keeps the committed models
-    max_minutes: 9              # + setup, data, eval, report: within 20 minutes on 2 cores
+    export: runs/pipeline/parser-weak.pt   # checkpoints/ keeps the released models
+    max_minutes: 11             # + setup, data, eval, report: within 20 minutes on 2 cores
   skip_if_checkpoint: false     # true: reuse run.export when it exists
 
 eval:                   # ltl_torchrl/eval/stage.py: Config

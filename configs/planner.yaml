@@ -1,11 +1,13 @@
-# Planner pretraining (SPEC §4): python -m ltl_torchrl.trainer --config-name planner
-# Defaults: the recipe of checkpoints/planner-narrow.pt (session 7; released until session 10): a memory
-# of the cells seen, 10 epochs of imitation of the oracle, then 8 DAgger rounds taught by the
+# Planner pretraining (docs/spec.md §4): python -m ltl_torchrl.trainer --config-name planner
+# Defaults: the recipe of checkpoints/planner-narrow.pt, the first of three stages: a memory of
+# the cells seen, 10 epochs of imitation of the oracle, then 8 DAgger rounds taught by the
 # window-limited expert (~2 h on 2 cores). Its runs/planner/dagger.pt then teaches the wide
 # student checkpoints/planner-wide.pt (--config-name planner_wide), which --config-name
 # planner_more fine-tunes into the released checkpoints/planner.pt.
-# checkpoints/planner-nomemory.pt: model.memory_hidden=0 dagger.rounds=0 run.export=checkpoints/planner-nomemory.pt
-# (imitation only, 37 min).
+# checkpoints/planner-nomemory.pt (oracle imitation only, no memory, 37 min; docs/planner.md):
+#   python -m ltl_torchrl.trainer --config-name planner model.memory_hidden=0 dagger.rounds=0 \
+#     dagger.expert=oracle dagger.episodes=20000 run.name=planner-nomemory \
+#     run.export=checkpoints/planner-nomemory.pt
 # Every value of the schema (ltl_torchrl/trainer/planner.py: Config) is named here once.
 # Released settings (Kuo et al.) differ where marked `released:`; docs/planner.md says why.
 defaults:
@@ -39,7 +41,8 @@ model:
   rnn_hidden: 64
   out_state: 32
   detach_state: false
-  memory_hidden: 64  # > 0: also read the memory of the cells seen so far (beyond SPEC §4; docs/planner.md)
+  memory_hidden: 64  # > 0: also read the memory of the cells seen so far (docs/spec.md §2.6,
+                     # beyond the paper; docs/planner.md)
   init: ""  # a planner file (another run's run.export) whose weights start the run; same sizes
 
 collector:
@@ -57,7 +60,7 @@ loss:
   loss_critic_type: l2
   normalize_advantage: true
   bptt: false  # gradients stop at the stored recurrent state, as the released code
-  kind: ppo  # ppo (ClipPPOLoss, session 2) or a2c (TorchRL A2CLoss: checkpoints/planner-a2c.pt)
+  kind: ppo  # ppo (TorchRL ClipPPOLoss) or a2c (TorchRL A2CLoss: checkpoints/planner-a2c.pt)
   clip_epsilon: 0.2  # kind=ppo only
 
 imitation:  # behaviour cloning of oracle demonstrations before A2C/PPO (docs/planner.md)
@@ -67,9 +70,11 @@ imitation:  # behaviour cloning of oracle demonstrations before A2C/PPO (docs/pl
   lr: 1.0e-3  # then optim.lr for A2C/PPO
   max_grad_norm: 5.0
   critic_coeff: 0.5
-  labels: demo  # demo: the oracle's actions | expert: the demonstrations relabelled by dagger.expert
+  labels: demo  # demo: the oracle's actions | expert: the demonstrations relabelled by
+                # dagger.expert
 
-dagger:  # after behaviour cloning: the planner executes, the teacher (dagger.expert) labels its states
+dagger:  # after behaviour cloning: the planner executes, the teacher (dagger.expert) labels its
+         # states
   rounds: 8  # 0: behaviour cloning only
   episodes: 10000  # executions per round
   epochs: 1  # imitation epochs over demos + all labelled executions, per round
@@ -77,7 +82,7 @@ dagger:  # after behaviour cloning: the planner executes, the teacher (dagger.ex
   lr: 3.0e-4  # learning rate of the DAgger epochs
   expert: belief  # labels: oracle (sees the whole map) or belief (only the cells seen so far)
   samples: 8  # belief: consistent maps drawn per labelled state
-  position: false  # belief: the expert also knows where the robot stands (session 6 runs: true)
+  position: false  # belief: the expert also knows where the robot stands (a privileged teacher)
   demos: true  # keep the behaviour-cloning demonstrations in the DAgger aggregate
   init: ""  # another run's dagger.pt: its labelled executions join the aggregate from the start
 
@@ -91,8 +96,9 @@ optim:
 
 train:
   total_frames: 5000000
-  max_minutes: 0  # A2C/PPO budget after imitation (resumes count); 0: none, as every released planner since session 3
-                  # (fine-tuning measured neutral to harmful, docs/planner.md); RL only: 42
+  max_minutes: 0  # A2C/PPO budget after imitation (resumes count); 0: none, as for every
+                  # imitation-trained planner in checkpoints/ (fine-tuning measured neutral to
+                  # harmful, docs/planner.md); RL only (checkpoints/planner-a2c.pt): 42
   minibatches: 16  # 16 updates of 128 frames per 2048-frame batch (released: 1 update)
   epochs: 2  # passes over each batch (checkpoints/planner-a2c.pt: 1)
   entropy_coeff_final: 0.01

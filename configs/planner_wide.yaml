@@ -1,4 +1,4 @@
-# checkpoints/planner-wide.pt (session 9; released as planner.pt in sessions 10-15), second stage:
+# checkpoints/planner-wide.pt (the weak parsers' reward planner), second stage:
 #   python -m ltl_torchrl.trainer --config-name planner          # first: runs/planner/dagger.pt
 #   python -m ltl_torchrl.trainer --config-name planner_wide     # then this, ~70 min on 2 cores
 #   python -m ltl_torchrl.trainer --config-name planner_more     # then the released planner.pt

@@ -1,6 +1,7 @@
 """Exec on the open-lexicon test split, for test commands whose phrasing key no training
-command has against the others: how much new phrasings cost a parser (docs/weak.md,
-session 15). The files do not store the keys, so the split is regenerated from its seed.
+command has against the others: how much new phrasings cost a parser (docs/weak.md, "The open
+split: new phrasings"). The files do not store the keys, so the split is regenerated from its
+seed.
 
     python scripts/phrasing_exec.py CHECKPOINT [CHECKPOINT ...] [--data data/open] [--seed 0]
 """

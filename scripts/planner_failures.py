@@ -1,6 +1,6 @@
 """Where the planner fails on its held-out episodes, and how much its 5×5 window forces.
 
-The oracle sees the whole 7×7 map; the planner sees the window around the robot (SPEC §2).
+The oracle sees the whole 7×7 map; the planner sees the window around the robot (docs/spec.md §2).
 For each held-out episode (``checkpoints/planner_heldout.jsonl``), the planner's greedy
 execution is labelled with the oracle's advice (:func:`ltl_torchrl.data.oracle.optimal_actions`)
 and the script prints, per set:
@@ -10,10 +10,10 @@ and the script prints, per set:
   object had not been in the window at any step so far (a memory of seen cells cannot help);
 - success when every named object is in view at step 0 and when one is not;
 - ``lost at step 1``: executions whose first action already leaves no way to succeed, and the
-  *first-step bound*: among maps the SPEC §2 sampler could have drawn that show the same step-0
-  observation and on which the formula is feasible, the share on which the best first action
-  keeps it satisfiable (within the 19 steps left), averaged over episodes. No policy that sees
-  the window loses less at step 1 in expectation; later steps are not bounded.
+  *first-step bound*: among maps the docs/spec.md §2.5 sampler could have drawn that show the
+  same step-0 observation and on which the formula is feasible, the share on which the best
+  first action keeps it satisfiable (within the 19 steps left), averaged over episodes. No
+  policy that sees the window loses less at step 1 in expectation; later steps are not bounded.
 
 Those maps are drawn by rejection: the sampler's layouts with the named objects required, the
 robot put at the episode's cell and facing (weighted by 1 / empty cells, the sampler's chance

@@ -8,11 +8,13 @@ For every split (``<data>/<split>/test.jsonl``; a missing one is an error) it sc
 Random, Supervised, RL, RL+gen, IML, IML+gen, IML with the episode-end reward
 (``weak.early_factor=0``, beyond the paper), IML+gen with the describer's ranking of the
 memory (``weak.describe=1``, beyond the paper), the same with the describer's local search
-around the memory (``weak.edits=4``, beyond the paper), the end-to-end seq2seq baseline, the named
+around the memory (``weak.edits=4``, beyond the paper), IML+gen with the rational
+demonstrator's reward and the memory seeded by specification mining (``parser-weak.pt``, the
+release; docs/weak.md), the end-to-end seq2seq baseline, the named
 objects (the disjunction of the true formula's atoms: what Exec rewards without any temporal
 meaning) and the true formulas (Plan's ceiling for the planner) with
 :func:`ltl_torchrl.eval.parser.evaluate` (masked beam search, width 10), beside the paper's
-figures (SPEC §6). The machine split reads
+figures (docs/spec.md §6). The machine split reads
 ``<checkpoints>/parser-<tag>.pt``, any other split ``parser-<tag>-<split>.pt``; a missing
 checkpoint gives a "not trained" row and a warning. It adds a per-class table (Exec / Exact)
 per split and the learning curves (validation Exec / Exact, training reward) of the weakly
@@ -46,12 +48,13 @@ from ltl_torchrl.trainer.checkpoint import CheckpointError  # noqa: E402
 ROWS = [("Random", None), ("Supervised", "supervised"), ("RL", "rl"), ("RL+gen", "rl-gen"),
         ("IML", "iml"), ("IML+gen", "iml-gen"), ("IML, episode-end reward", "iml-end"),
         ("IML+gen, describer-ranked memory", "iml-desc"),
-        ("IML+gen, describer + local search", "iml-search"), ("End-to-end baseline", "seq2seq"),
+        ("IML+gen, describer + local search", "iml-search"),
+        ("IML+gen, rational reward + mined memory", "weak"), ("End-to-end baseline", "seq2seq"),
         ("Named objects (OR of the atoms)", "objects"), ("True formulas", "truth")]
-WEAK = ("rl", "rl-gen", "iml", "iml-gen", "iml-end", "iml-desc", "iml-search")
+WEAK = ("rl", "rl-gen", "iml", "iml-gen", "iml-end", "iml-desc", "iml-search", "weak")
 CLASSES = ("guarantee", "safety", "obligation", "recurrence", "persistence", "reactivity")
 
-#: The paper's figures (SPEC §6, percent): machine-generated and human-written test sets.
+#: The paper's figures (docs/spec.md §6, percent): machine-generated and human-written test sets.
 PAPER = {
     "machine": {
         "Supervised": {"exec": 94.7, "plan": 36.7, "seq": 94.9, "exact": 91.3},
@@ -224,9 +227,9 @@ def results(out: str | Path = "docs/results.md", planner: str | None = "checkpoi
           "*Named objects* is the disjunction of the gold formula's atoms (grounded: walk "
           "towards one of the named objects until you reach it), a formula without any "
           "temporal meaning, to show how much Exec a parser gets for naming the objects. "
-          "Metrics in percent (SPEC §6): Exec and Seq / Exact per command, Plan per "
+          "Metrics in percent (docs/spec.md §6): Exec and Seq / Exact per command, Plan per "
           "environment (command × demonstration map). Paper figures (Wang et al. 2020, "
-          "SPEC §6) in italics beside ours; – where the paper gives none. Our open-lexicon "
+          "docs/spec.md §6) in italics beside ours; – where the paper gives none. Our open-lexicon "
           "split plays the role of the paper's human-written set: its paper columns are the "
           "human-written figures."
           + (f" **Quick run: the first {quick} commands of each split only.**" if quick

@@ -1,15 +1,15 @@
 """A window-limited expert: the oracle's advice averaged over the maps the robot cannot rule out.
 
-The oracle (:mod:`.oracle`) sees the whole 7×7 map; the planner sees its 5×5 window (SPEC §2).
-This expert knows what the planner could know: the cells that have been in the window so far,
-but not where on the map it stands (away from the edges every window looks alike). At each
-step it draws ``m`` maps that agree with every window seen, each with the robot at a position
-those windows allow (the kinds not yet seen are re-placed by the SPEC §2 rules on unseen
-cells: named kinds always, others with the placement probability), replays the actions taken
-so far on each, and asks the oracle for the shortest continuations from there. Samples on
-which the episode would already have ended vote for nothing; every other sample votes for each
-action that begins one of its shortest continuations, and the expert takes the most voted
-action (ties at random).
+The oracle (:mod:`.oracle`) sees the whole 7×7 map; the planner sees its 5×5 window
+(docs/spec.md §2.6). This expert knows what the planner could know: the cells that have been in
+the window so far, but not where on the map it stands (away from the edges every window looks
+alike). At each step it draws ``m`` maps that agree with every window seen, each with the robot
+at a position those windows allow (the kinds not yet seen are re-placed by the docs/spec.md
+§2.5 rules on unseen cells: named kinds always, others with the placement probability),
+replays the actions taken so far on each, and asks the oracle for the shortest continuations
+from there. Samples on which the episode would already have ended vote for nothing; every other
+sample votes for each action that begins one of its shortest continuations, and the expert
+takes the most voted action (ties at random).
 
 It is a QMDP-style approximation of the best window-limited policy (it does not plan to look),
 used to measure how much the window costs and as a teacher whose choices depend only on what
@@ -183,7 +183,7 @@ def belief_rollout(formulas: Sequence[Formula | str], layouts: tuple[Tensor, Ten
                    memory: bool = True, position: bool = False) -> tuple[list[list[int]], Tensor]:
     """Run the expert on every episode (lockstep, on its true map) until the formula holds,
     is violated, or ``horizon`` steps pass. Returns the actions taken per episode and success
-    ``[n]`` bool (the SPEC §2 episode rule).
+    ``[n]`` bool (the docs/spec.md §2.7 episode rule).
 
     ``memory=False`` measures what remembering the seen cells is worth: the maps then agree
     only with the current window and the cells the robot has stood on, used or bumped into

@@ -1,15 +1,15 @@
-"""The machine-generated dataset of SPEC §3: commands from a grammar, demonstrations from the
-oracle, rejection sampling of maps, a split by formula, and the dataset's statistics.
+"""The machine-generated dataset of docs/spec.md §3: commands from a grammar, demonstrations from
+the oracle, rejection sampling of maps, a split by formula, and the dataset's statistics.
 
 Generation (:func:`generate`), from one seed (a ``random.Random`` for commands and splits, and
 two ``torch.Generator`` derived from it for maps and for the oracle's tie-breaking):
 
 1. Sample ``num_commands`` distinct sentences with their formulas from the grammar (``machine``:
    paper Appendix A; ``open``: the open-lexicon paraphrase grammar).
-2. For every command, draw maps by the SPEC §2 rules with the formula's objects required, and
-   ask the oracle for the shortest demonstration of the *grounded* formula. A map is redrawn
-   when there is none within the horizon or when the formula already holds at step 0. A
-   command without ``demos`` demonstrations after ``max_tries`` maps is replaced by a new
+2. For every command, draw maps by the docs/spec.md §2.5 rules with the formula's objects
+   required, and ask the oracle for the shortest demonstration of the *grounded* formula. A map
+   is redrawn when there is none within the horizon or when the formula already holds at step
+   0. A command without ``demos`` demonstrations after ``max_tries`` maps is replaced by a new
    sample (counted in the stats). All pending commands are searched together, in rounds.
 3. Split 70/15/15 by command, grouping commands by formula so that no test formula occurs in
    train or val (and, for the open variant, grouping by phrasing too where the data allow it,
@@ -103,7 +103,7 @@ def generate(
         variant: ``"machine"`` or ``"open"`` grammar.
         seed: the one seed of every random choice.
         max_tries: maps drawn for a command before it is replaced by a new sample.
-        horizon: longest demonstration (SPEC §2: 20 steps).
+        horizon: longest demonstration (docs/spec.md §2.7: 20 steps).
         negation: enable the grammar's negation productions.
         disjoint_phrasings: also keep test phrasings out of training where possible, splitting
             per class and object count (default: for the open variant only).
@@ -244,8 +244,8 @@ def assign_splits(
     With ``strata`` (a label per command: ``generate`` uses its class and object count) each
     stratum is split on its own, in sorted order, so every split keeps the strata's
     proportions. Holding phrasings out without strata fills test with the rare, long phrasings
-    (docs/weak.md, session 15). Class and object count are properties of the formula, so the
-    formula guarantees below hold across strata too.
+    (docs/weak.md, Ablations: "The open split without strata"). Class and object count are
+    properties of the formula, so the formula guarantees below hold across strata too.
 
     Commands are grouped by formula (and, when ``phrasings`` are given, also by phrasing key:
     the connected components of "shares a formula or a phrasing"). Groups are visited in a

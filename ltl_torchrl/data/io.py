@@ -9,7 +9,9 @@ One command a line (JSON Lines)::
 
 - ``sentence`` (str) and ``demos`` (non-empty list) are required; ``formula`` (canonical infix,
   *ungrounded*) is optional unless ``require_formula=True`` (weak supervision needs only the
-  sentence and its demonstrations); ``class`` is optional; ``id`` defaults to ``"<file>:<line>"``.
+  sentence and its demonstrations); ``class`` is optional, and must be the formula's
+  (``ltl.syntactic_class``) when the formula has one; ``id`` defaults to ``"<file>:<line>"`` and
+  is unique within a file. A key may not occur twice in one JSON object; lines are UTF-8 text.
 - A demo has a ``map`` (``Map`` JSON, docs/design.md), ``actions`` (names from ``ACTIONS``) and
   optionally a ``trace``: the true propositions (``PROPOSITIONS`` names) at steps
   ``0..len(actions)``. Without a trace the loader computes it by replaying the actions.
@@ -35,7 +37,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 
 from ltl_torchrl.envs import world as W
@@ -49,6 +51,7 @@ from ltl_torchrl.ltl import (
     Formula,
     LTLSyntaxError,
     parse,
+    syntactic_class,
 )
 
 SPLITS = ("train", "val", "test")
@@ -142,18 +145,45 @@ def load_commands(
     ``require_formula``: every line must carry a ``formula``. ``replay_missing``: a demo without
     ``trace`` gets the replayed one (otherwise a missing trace is an error).
     """
+    return [c for _, c in read_commands(path, require_formula, replay_missing)]
+
+
+def read_commands(
+    path: str | os.PathLike, require_formula: bool = False, replay_missing: bool = True
+) -> list[tuple[int, Command]]:
+    """``(line number, command)`` for each command of ``path`` (:func:`parse_command` per line,
+    arguments as in :func:`load_commands`); a second command with one ``id`` is an error."""
     path = os.fspath(path)
-    commands = []
+    out, lines = [], {}
+    for number, text in read_lines(path):
+        c = parse_command(text, path, number, require_formula, replay_missing)
+        if c.id in lines:
+            raise DatasetError(path, number, "id", f"{c.id!r} is also the id of line {lines[c.id]}")
+        lines[c.id] = number
+        out.append((number, c))
+    return out
+
+
+def read_lines(path: str) -> Iterator[tuple[int, str]]:
+    """``(line number, text)`` for each non-blank line of ``path``; a missing file, a binary
+    line (NUL bytes) or one that is not UTF-8 is a :class:`DatasetError` naming the line."""
     try:
-        f = open(path, encoding="utf-8")
+        f = open(path, "rb")
     except OSError as e:
         raise DatasetError(path, 0, "file", e.strerror or str(e)) from None
     with f:
-        for number, text in enumerate(f, 1):
-            if not text.strip():
-                continue
-            commands.append(parse_command(text, path, number, require_formula, replay_missing))
-    return commands
+        for number, raw in enumerate(f, 1):
+            nul = raw.find(b"\0")
+            if nul >= 0:
+                raise DatasetError(path, number, "text", f"binary data, not JSON Lines (byte "
+                                   f"{nul + 1} of the line is NUL)")
+            try:
+                text = raw.decode("utf-8")
+            except UnicodeDecodeError as e:
+                raise DatasetError(path, number, "text", f"not UTF-8 text (byte {e.start + 1} of "
+                                   f"the line is 0x{raw[e.start]:02x})") from None
+            if text.strip():
+                yield number, text
 
 
 def load_dataset(
@@ -179,9 +209,11 @@ def parse_command(
         raise DatasetError(path, line, field, problem)
 
     try:
-        obj = json.loads(text)
+        obj = json.loads(text, object_pairs_hook=_unique_keys)
     except json.JSONDecodeError as e:
         fail("json", f"not valid JSON ({e.msg} at column {e.colno})")
+    except _DuplicateKey as e:
+        fail("json", f"the key {e.args[0]!r} occurs twice in one object")
     if not isinstance(obj, dict):
         fail("json", f"expected an object, got {_kind(obj)}")
     known = {"id", "sentence", "formula", "class", "demos"}
@@ -212,6 +244,10 @@ def parse_command(
     cls = obj.get("class")
     if cls is not None and cls not in CLASSES:
         fail("class", f"unknown class {cls!r} (known: {', '.join(CLASSES)})")
+    if cls is not None and formula is not None:
+        shape = syntactic_class(parsed)  # None: a shape outside the classes' grammar
+        if shape is not None and shape != cls:
+            fail("class", f"{cls!r} but {formula!r} is a {shape} formula")
 
     demos = _require(obj, "demos", fail)
     if not isinstance(demos, list) or not demos:
@@ -307,6 +343,19 @@ def _parse_map(obj, where: str, fail) -> Map:
         return Map(agent=agent, facing=facing, objects=objects)
     except ValueError as e:  # anything Map rejects that the checks above did not name
         fail(where, str(e))
+
+
+class _DuplicateKey(ValueError):
+    """A key given twice in one JSON object (``json`` would keep the last one silently)."""
+
+
+def _unique_keys(pairs: list[tuple[str, object]]) -> dict:
+    obj = {}
+    for key, value in pairs:
+        if key in obj:
+            raise _DuplicateKey(key)
+        obj[key] = value
+    return obj
 
 
 def _require(obj: Mapping, key: str, fail, where: str | None = None):

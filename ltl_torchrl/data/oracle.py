@@ -89,13 +89,13 @@ def letter_codes(propositions: Tensor) -> Tensor:
     return (propositions.long() * _PROP_BITS.to(propositions.device)).sum(1)
 
 
-def _step(world: W.World, action: Tensor) -> tuple[W.World, Tensor]:
-    """One world step; the next worlds and their letter codes."""
-    world, obs = W.step(world, action)
-    return world, letter_codes(obs.propositions)
+def step_codes(world: W.World, action: Tensor) -> tuple[W.World, Tensor]:
+    """One world step of every row; the next worlds and their letter codes."""
+    world, propositions = W.step_propositions(world, action)
+    return world, letter_codes(propositions)
 
 
-def _take(world: W.World, index: Tensor) -> W.World:
+def take_rows(world: W.World, index: Tensor) -> W.World:
     return W.World(*(t.index_select(0, index) for t in world))
 
 
@@ -334,7 +334,7 @@ def solve_batch(
     out: list[Solution | None] = []
     for lo in range(0, n, max_problems):
         rows = torch.arange(lo, min(n, lo + max_problems))
-        out += _search(product, _take(world, rows), code0[rows], g0[rows], generator, horizon,
+        out += _search(product, take_rows(world, rows), code0[rows], g0[rows], generator, horizon,
                        counters)[0]
     counters["dfa_misses"] = product.misses - misses
     if stats is not None:
@@ -389,9 +389,9 @@ def optimal_actions(
     for t in range(t_len):
         here = (lengths > t).nonzero()[:, 0]
         optimal[here, t], distance[here, t] = shortest_continuations(
-            product, _take(world, here), code[here], g[here], horizon - t, max_problems)
+            product, take_rows(world, here), code[here], g[here], horizon - t, max_problems)
         if t + 1 < t_len:
-            world, code = _step(world, actions[:, t])
+            world, code = step_codes(world, actions[:, t])
             g = product.step(g, code)
     return optimal, distance
 
@@ -408,7 +408,7 @@ def shortest_continuations(product: TransitionCache, world: W.World, code: Tenso
     counters = {"expanded": 0, "states": 0, "dfa_misses": 0}
     gen = torch.Generator().manual_seed(0)  # ties are pooled, so the result does not depend on it
     for chunk in torch.arange(n).split(max_problems):
-        _, first[chunk], depth[chunk] = _search(product, _take(world, chunk), code[chunk],
+        _, first[chunk], depth[chunk] = _search(product, take_rows(world, chunk), code[chunk],
                                                 g[chunk], gen, horizon, counters)
     return first, depth
 
@@ -439,12 +439,12 @@ def _search(product, world, code0, g0, generator, horizon, counters):
     alive = ~at_start & ~product.dead[g0]
     rows = alive.nonzero()[:, 0]
     prob, g = rows, g0[rows]
-    world = _take(world, rows)
+    world = take_rows(world, rows)
     # per depth: parent row in the previous depth, action taken, letter code observed
     levels = [(torch.full_like(rows, -1), torch.full_like(rows, -1), code0[rows])]
-    visited = [_key(prob, world, g, product)]
+    visited = [state_key(prob, world, g, product)]
     visited[0], order = visited[0].sort()
-    prob, g, world = prob[order], g[order], _take(world, order)
+    prob, g, world = prob[order], g[order], take_rows(world, order)
     levels[0] = tuple(t[order] for t in levels[0])
     first = torch.zeros(len(prob), N_ACTIONS, dtype=torch.bool)  # first actions reaching a row
     counters["states"] += len(prob)
@@ -457,10 +457,10 @@ def _search(product, world, code0, g0, generator, horizon, counters):
             idx = torch.arange(lo, min(len(prob), lo + ROWS_PER_STEP))
             parent = idx.repeat_interleave(N_ACTIONS)
             action = torch.arange(N_ACTIONS).repeat(len(idx))
-            nxt, code = _step(_take(world, parent), action)
+            nxt, code = step_codes(take_rows(world, parent), action)
             g_next = product.step(g[parent], code)
             live = (~product.dead[g_next]).nonzero()[:, 0]
-            key = _key(prob[parent[live]], _take_key_fields(nxt, live), g_next[live], product)
+            key = state_key(prob[parent[live]], _take_key_fields(nxt, live), g_next[live], product)
             parts.append((parent[live], action[live], code[live], g_next[live], key))
             chunks.append((nxt, live))
             counters["expanded"] += len(parent)
@@ -504,7 +504,7 @@ def _search(product, world, code0, g0, generator, horizon, counters):
 
 
 def _take_key_fields(world: W.World, index: Tensor) -> W.World:
-    """The rows ``index`` of the fields :func:`_key` reads (the grid is left out: cheap)."""
+    """The rows ``index`` of the fields :func:`state_key` reads (the grid is left out: cheap)."""
     return world._replace(
         grid=world.grid[:0],
         agent=world.agent[index],
@@ -518,17 +518,17 @@ def _gather_chunks(chunks: Sequence[tuple[W.World, Tensor]], positions: Tensor) 
     """Rows at ``positions`` of the concatenation of ``chunk_world[rows]`` over the chunks."""
     if len(chunks) == 1:
         world, rows = chunks[0]
-        return _take(world, rows[positions])
+        return take_rows(world, rows[positions])
     order = positions.argsort()
     taken, offset, ordered = [], 0, positions[order]
     for world, rows in chunks:
         mine = ordered[(ordered >= offset) & (ordered < offset + len(rows))] - offset
-        taken.append(_take(world, rows[mine]))
+        taken.append(take_rows(world, rows[mine]))
         offset += len(rows)
-    return _take(_cat(taken), order.argsort())
+    return take_rows(_cat(taken), order.argsort())
 
 
-def _key(prob: Tensor, world: W.World, g: Tensor, product: TransitionCache) -> Tensor:
+def state_key(prob: Tensor, world: W.World, g: Tensor, product: TransitionCache) -> Tensor:
     """The int64 dedup key of product states (see the layout at the top of the module)."""
     cell = W.flat_cell(world.agent)
     picked = ((world.inventory > 0).long() << torch.arange(W.N_ITEMS)).sum(1)

@@ -16,7 +16,7 @@ from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.ltl import ACTIONS, PROPOSITIONS, accepts_cached, ground, parse
 
-from .io import DatasetError, Demo, parse_command
+from .io import DatasetError, Demo, dumps, read_commands
 
 _ACTION_INDEX = {a: i for i, a in enumerate(ACTIONS)}
 
@@ -67,17 +67,22 @@ def replay(demo: Demo) -> list[list[str]]:
 def check_file(path: str, require_formula: bool = False) -> dict:
     """Validate a dataset file, re-simulate every demo, and check acceptance.
 
-    Raises :class:`~ltl_torchrl.data.io.DatasetError` (file, line, field) at the first line
-    that does not load, whose stored trace differs from the replay, or whose trace does not
+    Raises :class:`~ltl_torchrl.data.io.DatasetError` (file, line, field) for a file without
+    commands, and at the first line that does not load, repeats an earlier command (its id, or
+    all but its id), whose stored trace differs from the replay, or whose trace does not
     satisfy its grounded formula. Returns counts: ``commands``, ``demos``, ``with_formula``
     and ``satisfied_at_start`` (demos whose formula already holds at step 0; allowed in
     user files, never produced by the generator).
     """
-    entries = []
-    with open(path, encoding="utf-8") as f:
-        for number, text in enumerate(f, 1):
-            if text.strip():
-                entries.append((number, parse_command(text, path, number, require_formula)))
+    entries = read_commands(path, require_formula)
+    if not entries:
+        raise DatasetError(path, 1, "file", "no command (the file is empty)")
+    first: dict[str, int] = {}
+    for number, c in entries:
+        key = dumps({**c.to_json(), "id": None})
+        if key in first:
+            raise DatasetError(path, number, "line", f"repeats the command of line {first[key]}")
+        first[key] = number
     demos = [(number, c, j, d) for number, c in entries for j, d in enumerate(c.demos)]
     traces = replay_many([d.map for *_, d in demos], [d.actions for *_, d in demos])
     at_start = 0

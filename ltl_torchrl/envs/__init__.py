@@ -1,9 +1,10 @@
-"""The Craft world (SPEC §2): batched torch rules, TorchRL envs, rendering, a Gymnasium env.
+"""The Craft world (docs/spec.md §2): batched torch rules, TorchRL envs, rendering, a Gymnasium env.
 
 - :mod:`.world` — the rules as batched torch functions (each rule once).
 - :class:`CraftEnv` — the stateless batched TorchRL env; :class:`Map` — a stored start state.
 - :class:`CraftTaskEnv` — CraftEnv under an LTL_f formula (rewards, termination).
-- :mod:`.render` — RGB and text pictures; :mod:`.gym` — ``ltl_torchrl/Craft-v0``.
+- :mod:`.render` — RGB and text pictures; :mod:`.gym` — ``ltl_torchrl/Craft-v0`` and
+  ``ltl_torchrl/CraftTask-v0``.
 """
 
 from ltl_torchrl.envs import gym as _gym
@@ -13,6 +14,6 @@ from ltl_torchrl.envs.maps import Map
 from ltl_torchrl.envs.render import render_rgb, render_text
 from ltl_torchrl.envs.task import CraftTaskEnv
 
-_gym.register()
+_gym.register()  # the Gymnasium ids ltl_torchrl/Craft-v0 and ltl_torchrl/CraftTask-v0
 
 __all__ = ["CraftEnv", "CraftGymEnv", "CraftTaskEnv", "Map", "render_rgb", "render_text"]

@@ -1,4 +1,4 @@
-"""``CraftEnv``: the batched, stateless TorchRL env of the Craft world (SPEC §2)."""
+"""``CraftEnv``: the batched, stateless TorchRL env of the Craft world (docs/spec.md §2)."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from torchrl.data.tensor_specs import Binary, Bounded, Categorical, Composite, O
 from torchrl.envs.common import EnvBase
 
 from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.actions import action_rows
 from ltl_torchrl.envs.maps import Map, layout_to_maps, maps_to_layout
 from ltl_torchrl.ltl.symbols import ACTIONS, BASE_ATOMS
 
@@ -41,7 +42,7 @@ class CraftEnv(EnvBase):
         seed (int, optional): seed of the map sampler (``torch.Generator``).
         memory (bool, optional): also observe ``memory``, every cell seen since the reset,
             centred on the robot (:func:`~ltl_torchrl.envs.world.recall`), and carry the
-            ``seen`` cells as state. Default ``False`` (SPEC §2's observation).
+            ``seen`` cells as state. Default ``False`` (the observation of docs/spec.md §2.6).
 
     TensorDict keys (``B`` the batch shape):
 
@@ -66,8 +67,8 @@ class CraftEnv(EnvBase):
     ``("world", "distance")``         ``[*B, 6]`` int64           distances at the last step
     ``("world", "closer")``           ``[*B, 6]`` bool            ``closer_*`` at the last step
     ``("world", "steps")``            ``[*B]`` int64              steps since the reset
-    ``action``                        ``[*B]`` int64 (or          index into ``ACTIONS``
-                                      ``[*B, 5]`` bool one-hot)
+    ``action``                        ``[*B]`` int64 (or          index into ``ACTIONS`` (any
+                                      ``[*B, 5]`` bool one-hot)   other value: ``ValueError``)
     ``reward``                        ``[*B, 1]`` float32         always 0 here
     ``done/terminated/truncated``     ``[*B, 1]`` bool            truncated at the horizon
     ================================  ==========================  =================================
@@ -244,10 +245,17 @@ class CraftEnv(EnvBase):
     # EnvBase API
 
     def _action_rows(self, td: TensorDictBase) -> torch.Tensor:
-        action = td.get("action")
-        if self.one_hot_actions:
-            action = action.to(torch.uint8).argmax(-1)
-        return action.reshape(td.batch_size.numel()).to(torch.int64)
+        """The ``int64 [n]`` action rows of ``td``, checked once here, where actions enter:
+        an integer index in ``[0, 5)`` shaped ``[*B]`` (or ``[*B, 1]``), or with
+        ``one_hot_actions`` an exact one-hot ``[*B, 5]`` (bool, integer or float 0/1).
+
+        Raises:
+            ValueError: no action, or one of another dtype, shape or value (a float index, an
+                index out of range, a soft or all-zero one-hot), which would otherwise run as
+                some other action.
+        """
+        return action_rows(td.get("action", None), td.batch_size, self.one_hot_actions,
+                           f"{type(self).__name__}.step")
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         world, obs = W.step(self.world_from_tensordict(tensordict), self._action_rows(tensordict))

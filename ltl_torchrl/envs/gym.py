@@ -1,8 +1,10 @@
-"""A Gymnasium view of one Craft world, registered as ``ltl_torchrl/Craft-v0``.
+"""A Gymnasium view of one Craft world, registered as ``ltl_torchrl/Craft-v0`` (optionally under
+``formula=``) and ``ltl_torchrl/CraftTask-v0`` (``formula=`` required).
 
 It drives a one-row :class:`~ltl_torchrl.envs.CraftEnv` (or
 :class:`~ltl_torchrl.envs.CraftTaskEnv` when a formula is given), so the rules and the task
-logic are the very same code as the batched envs'.
+logic are the very same code as the batched envs'. Both ids have ``max_episode_steps`` = the
+horizon (20; with ``horizon=H`` pass ``max_episode_steps=H`` too).
 
 Examples:
     >>> import gymnasium
@@ -32,6 +34,7 @@ from ltl_torchrl.ltl import Formula, parse
 from ltl_torchrl.ltl.symbols import ACTIONS, PROPOSITIONS
 
 ENV_ID = "ltl_torchrl/Craft-v0"
+TASK_ENV_ID = "ltl_torchrl/CraftTask-v0"
 
 
 class CraftGymEnv(gymnasium.Env):
@@ -50,6 +53,10 @@ class CraftGymEnv(gymnasium.Env):
     ``Discrete(5)`` over ``ACTIONS``. ``reset(options={"map": Map, "formula": Formula})``
     starts from a stored map and/or another formula. ``info`` holds the true propositions'
     names and the current :class:`Map`.
+
+    A task's failure at the horizon (still undecided there) is ``truncated``, not
+    ``terminated``: the episode was cut short, the task not proven impossible.
+    ``step`` raises ``ValueError`` for anything but an int in ``action_space`` (``bool`` too).
     """
 
     metadata = {"render_modes": ["rgb_array", "ansi"], "render_fps": 4}
@@ -112,12 +119,15 @@ class CraftGymEnv(gymnasium.Env):
     def step(self, action):
         if self._td is None:
             raise RuntimeError("call reset() before step()")
+        if isinstance(action, bool) or not self.action_space.contains(action):
+            raise ValueError(f"action must be an int in 0..{len(ACTIONS) - 1} (ACTIONS: "
+                             f"{', '.join(ACTIONS)}), got {action!r}")
         self._td["action"] = torch.tensor([int(action)])
         td = self._env.step(self._td)
         self._td = td["next"]
         reward = float(self._td["reward"])
-        terminated = bool(self._td["terminated"])
-        truncated = bool(self._td["truncated"]) and not terminated
+        truncated = bool(self._td["truncated"])
+        terminated = bool(self._td["terminated"]) and not truncated
         return self._observation(), reward, terminated, truncated, self._info()
 
     def render(self):
@@ -128,7 +138,20 @@ class CraftGymEnv(gymnasium.Env):
         return render_rgb(self._td)
 
 
+def make_task_env(formula: Formula | str | None = None, render_mode: str | None = None,
+                  **kwargs) -> CraftGymEnv:
+    """The entry point of ``ltl_torchrl/CraftTask-v0``: a :class:`CraftGymEnv` under
+    ``formula``, which must be given (``Craft-v0`` without one is the plain world)."""
+    if formula is None:
+        raise ValueError(f"{TASK_ENV_ID} needs formula=... (a Formula or its text)")
+    return CraftGymEnv(formula, render_mode, **kwargs)
+
+
 def register() -> None:
-    """Register ``ltl_torchrl/Craft-v0`` with Gymnasium (idempotent)."""
-    if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="ltl_torchrl.envs.gym:CraftGymEnv")
+    """Register ``ltl_torchrl/Craft-v0`` and ``ltl_torchrl/CraftTask-v0`` with Gymnasium, each
+    with ``max_episode_steps`` = the horizon (idempotent; ``import ltl_torchrl.envs`` calls
+    it)."""
+    entry_points = {ENV_ID: f"{__name__}:CraftGymEnv", TASK_ENV_ID: f"{__name__}:make_task_env"}
+    for env_id, entry_point in entry_points.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point=entry_point, max_episode_steps=W.HORIZON)

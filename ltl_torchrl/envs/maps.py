@@ -8,6 +8,7 @@ JSON format (docs/design.md)::
 from __future__ import annotations
 
 import json
+import operator
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -24,6 +25,10 @@ Cell = tuple[int, int]
 class Map:
     """The start state of one Craft episode: object positions, robot cell and facing.
 
+    Every value is checked here, once: cells are pairs of integers (Python, numpy or torch;
+    not bools, floats or strings, which would otherwise be truncated) on the map, ``facing``
+    one of ``FACINGS``; anything else raises ``ValueError``.
+
     Examples:
         >>> m = Map(agent=(3, 3), facing="up", objects={"apple": (1, 3), "tree": (5, 5)})
         >>> Map.from_json(m.to_json()) == m
@@ -36,8 +41,10 @@ class Map:
     size: int = W.SIZE
 
     def __post_init__(self):
-        object.__setattr__(self, "agent", _cell(self.agent))
-        objects = {name: _cell(pos) for name, pos in self.objects.items()}
+        object.__setattr__(self, "agent", _cell(self.agent, "agent"))
+        if not isinstance(self.objects, Mapping):
+            raise ValueError(f"objects must map names to cells, got {self.objects!r}")
+        objects = {name: _cell(pos, f"objects[{name!r}]") for name, pos in self.objects.items()}
         # canonical (BASE_ATOMS) order so that equal maps print and serialise the same
         object.__setattr__(self, "objects", {a: objects[a] for a in BASE_ATOMS if a in objects})
         if self.size != W.SIZE:
@@ -67,20 +74,34 @@ class Map:
 
     @classmethod
     def from_json(cls, data: Mapping | str) -> Map:
-        """Inverse of :meth:`to_json`; also accepts the JSON text."""
+        """Inverse of :meth:`to_json`; also accepts the JSON text. ``agent`` and ``facing`` are
+        required, ``objects`` defaults to none (``ValueError`` names a missing key)."""
         if isinstance(data, str):
             data = json.loads(data)
+        if not isinstance(data, Mapping):
+            raise ValueError(f"a map is a JSON object, got {data!r}")
+        missing = [k for k in ("agent", "facing") if k not in data]
+        if missing:
+            raise ValueError(f"map {dict(data)} has no {missing[0]!r}")
         return cls(
-            agent=tuple(data["agent"]),
+            agent=data["agent"],
             facing=data["facing"],
-            objects={name: tuple(pos) for name, pos in data["objects"].items()},
+            objects=data.get("objects", {}),
             size=data.get("size", W.SIZE),
         )
 
 
-def _cell(pos: Sequence[int]) -> Cell:
-    r, c = pos
-    return int(r), int(c)
+def _cell(pos, what: str) -> Cell:
+    """``pos`` as a ``(row, col)`` pair of ints; ``ValueError`` for anything but two integers."""
+    try:
+        if isinstance(pos, str | bytes) or len(pos) != 2:
+            raise TypeError
+        if any(isinstance(v, bool) for v in pos):
+            raise TypeError
+        r, c = (operator.index(v) for v in pos)
+    except TypeError:
+        raise ValueError(f"{what}: a cell is a (row, col) pair of integers, got {pos!r}") from None
+    return r, c
 
 
 def maps_to_layout(

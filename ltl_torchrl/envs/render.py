@@ -3,7 +3,8 @@
 Both take a :class:`~ltl_torchrl.envs.Map`, a :class:`~ltl_torchrl.envs.world.World`, or a
 TensorDict with a ``"world"`` entry (``index`` picks the row of a batch).
 :func:`render_execution` replays actions from a map and renders every step: a video for the
-experiment dashboards.
+experiment dashboards and ``python -m ltl_torchrl.parse --execute``; :func:`save_gif` writes
+one with Pillow.
 
 Examples:
     >>> from ltl_torchrl.envs import Map
@@ -15,12 +16,19 @@ Examples:
     (240, 224, 3)
     >>> render_execution(m, ["up", "use"]).shape    # start + 2 steps, TorchRL's [T, C, H, W]
     torch.Size([3, 3, 180, 168])
+    >>> import io
+    >>> gif = io.BytesIO()
+    >>> save_gif(render_execution(m, ["up", "use"], legend=True), gif)
+    >>> gif.getvalue()[:6]
+    b'GIF89a'
 """
 
 from __future__ import annotations
 
+import os
 import textwrap
 from collections.abc import Sequence
+from typing import BinaryIO
 
 import numpy as np
 import torch
@@ -140,14 +148,38 @@ def _with_caption(frame: np.ndarray, lines: list[str]) -> np.ndarray:
     return np.concatenate([np.asarray(band), frame])
 
 
+def _with_legend(frame: np.ndarray, names: Sequence[str]) -> np.ndarray:
+    """``frame`` over a white band naming the colour of each object in ``names``."""
+    from PIL import Image, ImageDraw
+
+    line_h, width = 14, frame.shape[1]
+    draw = ImageDraw.Draw(Image.new("RGB", (1, 1)))
+    entries = [(name, 14 + int(draw.textlength(name)) + 8) for name in names]
+    rows: list[list[tuple[str, int]]] = [[]]
+    for entry in entries:  # wrap the entries to the frame's width
+        if rows[-1] and sum(w for _, w in rows[-1]) + entry[1] > width - 3:
+            rows.append([])
+        rows[-1].append(entry)
+    band = Image.new("RGB", (width, line_h * len(rows) + 4), (255, 255, 255))
+    draw = ImageDraw.Draw(band)
+    for k, row in enumerate(rows):
+        x, y = 3, 3 + k * line_h
+        for name, w in row:
+            draw.rectangle((x, y + 1, x + 9, y + 10), fill=COLOURS[name])
+            draw.text((x + 14, y), name, fill=TEXT)
+            x += w
+    return np.concatenate([frame, np.asarray(band)])
+
+
 def render_execution(map_: Map, actions: Sequence[int | str], cell: int = 24,
-                     caption: str | None = None) -> torch.Tensor:
+                     caption: str | None = None, legend: bool = False) -> torch.Tensor:
     """``uint8 [len(actions) + 1, 3, H, W]`` frames (TorchRL's video layout) of the robot
     executing ``actions`` (names or indices of ``ACTIONS``) from ``map_``: the start, then
     the world after each action, stepped by :mod:`~ltl_torchrl.envs.world`'s rules.
 
     With ``caption`` (e.g. the formula), every frame gets a band on top with the caption
-    wrapped to the frame's width and the step's action.
+    wrapped to the frame's width and the step's action; with ``legend``, a band under the
+    grid naming the colour of each object on the map.
     """
     if not isinstance(map_, Map):
         raise TypeError(f"render_execution replays from a Map, got {type(map_).__name__}")
@@ -161,4 +193,38 @@ def render_execution(map_: Map, actions: Sequence[int | str], cell: int = 24,
         text = textwrap.wrap(caption, max(frames[0].shape[1] // 6, 8))
         labels = ["start"] + [f"step {t + 1}/{len(ids)}: {ACTIONS[a]}" for t, a in enumerate(ids)]
         frames = [_with_caption(f, text + [label]) for f, label in zip(frames, labels, strict=True)]
+    if legend and map_.objects:
+        frames = [_with_legend(f, list(map_.objects)) for f in frames]
     return torch.from_numpy(np.stack(frames)).permute(0, 3, 1, 2).contiguous()
+
+
+def save_gif(frames: torch.Tensor | Sequence[np.ndarray], file: str | os.PathLike | BinaryIO,
+             fps: float = 2.0) -> None:
+    """Write ``frames`` (``uint8 [T, 3, H, W]`` as :func:`render_execution` gives them, or
+    ``[H, W, 3]`` RGB arrays) to ``file`` (a path or a binary file) as a looping GIF.
+
+    Pillow encodes it under one palette for all frames: exact when they hold at most 256
+    colours together (rendered worlds do), else Pillow's median cut of the first frame.
+    """
+    from PIL import Image
+
+    if isinstance(frames, torch.Tensor):
+        rgb = frames.permute(0, 2, 3, 1).cpu().numpy()
+    else:
+        rgb = np.stack([np.asarray(f) for f in frames])
+    if rgb.ndim != 4 or rgb.shape[-1] != 3 or rgb.dtype != np.uint8 or not len(rgb):
+        raise ValueError(f"frames must be uint8 RGB pictures, got {rgb.dtype} {list(rgb.shape)}")
+    codes = (rgb[..., 0].astype(np.int32) << 16) | (rgb[..., 1].astype(np.int32) << 8) | rgb[..., 2]
+    colours, index = np.unique(codes, return_inverse=True)
+    if len(colours) <= 256:
+        palette = np.stack([colours >> 16, (colours >> 8) & 255, colours & 255], -1)
+        images = []
+        for idx in index.reshape(codes.shape).astype(np.uint8):
+            image = Image.fromarray(idx)  # "L", made "P" by its palette
+            image.putpalette(palette.astype(np.uint8).ravel().tolist())
+            images.append(image)
+    else:
+        first = Image.fromarray(rgb[0]).quantize(256)
+        images = [Image.fromarray(f).quantize(palette=first) for f in rgb]
+    images[0].save(file, format="GIF", save_all=True, append_images=images[1:], loop=0,
+                   duration=round(1000 / fps))

@@ -1,4 +1,5 @@
-"""``CraftTaskEnv``: the Craft world under an LTL_f task, the planner's training env (SPEC §2)."""
+"""``CraftTaskEnv``: the Craft world under an LTL_f task, the planner's training env
+(docs/spec.md §2)."""
 
 from __future__ import annotations
 
@@ -31,7 +32,8 @@ class CraftTaskEnv(CraftEnv):
       the formula;
     - reward ``-1`` and ``terminated`` when the DFA proves it can no longer be satisfied, or at
       the horizon (20 steps) — the horizon is a failure of the task, so it terminates (no
-      bootstrapping); ``truncated`` is also set there, to tell time-outs apart;
+      bootstrapping); ``truncated`` is also set there when the task is still open at the
+      horizon, to tell time-outs apart (the Gymnasium env reports these as truncated only);
     - reward 0 otherwise.
 
     New maps always contain the objects the formula names; a row whose formula is already
@@ -251,12 +253,12 @@ class CraftTaskEnv(CraftEnv):
         formula_id = _rows(tensordict.get("formula_id"), n, nb)
         prev_state = _rows(tensordict.get("dfa_state"), n, nb)
         state = self._table.step(prev_state, self._table.letters(formula_id, obs.propositions))
-        success = self._table.accepting[state]
+        success, dead = self._table.accepting[state], self._table.dead[state]
         timeout = world.steps >= self.horizon
-        failure = ~success & (self._table.dead[state] | timeout)
+        failure = ~success & (dead | timeout)
         reward = success.to(torch.float32) - failure.to(torch.float32)
         done = success | failure
-        entries = self._step_entries(reward, done, timeout & failure)
+        entries = self._step_entries(reward, done, failure & ~dead)  # time-outs: task still open
         entries.update(formula_id=formula_id, dfa_state=state)
         entries.update(self._memory_entries(world, tensordict))
         if self.shaping:

@@ -308,14 +308,17 @@ def _observe(world: World, cells: Tensor, here: Tensor, positions: Tensor) -> Ob
     window_ids = cells.gather(1, t.window.index_select(0, here))  # [n, 25]
     window = torch.zeros(n, N_CHANNELS, VIEW * VIEW, device=cells.device)
     window.scatter_(1, window_ids[:, None, :], t.one.expand(n, 1, VIEW * VIEW))
-    held = world.inventory > 0
-    propositions = torch.cat([held, adjacent_landmarks(here, positions), world.closer], 1)
     return Observation(
         window=window.view(n, N_CHANNELS, VIEW, VIEW),
         inventory=world.inventory.to(torch.float32),
         facing=t.facing_one_hot.index_select(0, world.facing),
-        propositions=propositions,
+        propositions=_propositions(world, here, positions),
     )
+
+
+def _propositions(world: World, here: Tensor, positions: Tensor) -> Tensor:
+    """``[n, 12]`` bool in PROPOSITIONS order: items held, landmarks adjacent, closer_*."""
+    return torch.cat([world.inventory > 0, adjacent_landmarks(here, positions), world.closer], 1)
 
 
 def action_ids(actions) -> list[int]:
@@ -388,6 +391,20 @@ def step(world: World, action: Tensor) -> tuple[World, Observation]:
     ``use`` moves a :func:`pickable` object from the faced cell into the inventory.
     Returns the next worlds and their observation.
     """
+    world, cells, here, positions = _advance(world, action)
+    return world, _observe(world, cells, here, positions)
+
+
+def step_propositions(world: World, action: Tensor) -> tuple[World, Tensor]:
+    """:func:`step` without the window: the next worlds and their ``propositions [n, 12]``
+    (what a search over the world needs; about half the cost)."""
+    world, _, here, positions = _advance(world, action)
+    return world, _propositions(world, here, positions)
+
+
+def _advance(world: World, action: Tensor) -> tuple[World, Tensor, Tensor, Tensor]:
+    """The rules of :func:`step`: the next worlds, their padded cells, robot cells and object
+    positions."""
     t = _tables(action.device)
     n = action.shape[0]
     is_move = action < USE
@@ -417,7 +434,7 @@ def step(world: World, action: Tensor) -> tuple[World, Observation]:
         closer=closer,
         steps=world.steps + 1,
     )
-    return world, _observe(world, cells, here, positions)
+    return world, cells, here, positions
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""The parser metrics of SPEC §6 (paper §5.1), per prediction and aggregated per class.
+"""The parser metrics of docs/spec.md §6 (paper §5.1), per prediction and aggregated per class.
 
 For a command with true formula ``z``, demonstrations ``(e_i, y_i)`` (traces ``τ_i``) and a
 predicted formula ``ẑ`` (``None`` when nothing could be predicted: every metric is 0):

@@ -36,7 +36,7 @@ from ltl_torchrl.eval.metrics import format_table, plan_only, score_predictions,
 from ltl_torchrl.ltl import Atom, Formula, Vocabulary, disj
 from ltl_torchrl.models import Parser, load_planner
 from ltl_torchrl.models.seq2seq import Seq2SeqAgent
-from ltl_torchrl.trainer.checkpoint import CheckpointError, load_checkpoint
+from ltl_torchrl.runtime import CheckpointError, load_checkpoint
 
 
 def random_predictions(n: int, max_len: int = 20, seed: int = 0,
@@ -65,7 +65,14 @@ def evaluate(commands: Sequence, *, parser: Parser | None = None,
     """The report of one model (``parser``), the seq2seq ``agent``, formulas made from the gold
     ones (``gold="truth"``: the true formulas, the planner's ceiling for Plan; ``"objects"``:
     their :func:`named_objects`), or Random (none of these). ``length_penalty`` and
-    ``coverage`` rescore the parser's beam (``AttnDecoder.beam_search``)."""
+    ``coverage`` rescore the parser's beam (``AttnDecoder.beam_search``).
+
+    Raises ``ValueError`` for a beam or a length budget below 1 (``max_len=None``: the
+    model's own)."""
+    if beam < 1:
+        raise ValueError(f"the beam width must be at least 1, got {beam}")
+    if max_len is not None and max_len < 1:
+        raise ValueError(f"the formula length budget (max_len) must be at least 1, got {max_len}")
     start = time.perf_counter()
     if agent is not None:
         rows = [(c, d) for c in commands for d in c.demos]

@@ -5,9 +5,10 @@
 
 - ``--formulas FILE``: one infix formula (ungrounded, canonical syntax) per line; blank lines
   and ``#`` comments are skipped. Each formula runs ``--episodes`` episodes (default 10), each on
-  a fresh map on which the BFS oracle satisfies it within the horizon (maps drawn by the SPEC
-  §2 rules, objects the formula names always placed; the formula must not hold at step 0). A
-  formula with no such map among the candidates drawn is reported under ``skipped``. Classes
+  a fresh map on which the BFS oracle satisfies it within the horizon (maps drawn by the
+  docs/spec.md §2.5 rules, objects the formula names always placed; the formula must not hold
+  at step 0). A formula with no such map among the candidates drawn is reported under
+  ``skipped``. Classes
   are the syntactic ones (``ltl.syntactic_class``), else ``general``.
 - ``--split FILE``: JSON Lines with ``formula``, ``class`` (optional) and ``demos: [{"map": ...},
   ...]`` (a dataset split such as ``data/machine/test.jsonl``, or the held-out sets a planner run
@@ -36,7 +37,7 @@ from ltl_torchrl.data.belief import belief_rollout
 from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.ltl import LTLSyntaxError, parse, syntactic_class
 from ltl_torchrl.models.planner import CompositionalPlanner, load_planner
-from ltl_torchrl.trainer.planner_utils import (
+from ltl_torchrl.models.planner_episodes import (
     GENERAL,
     EvalItem,
     draw_feasible_maps,
@@ -78,8 +79,8 @@ def read_formulas(path: str | Path) -> list[tuple[int, str]]:
         try:
             f = parse(text)
         except LTLSyntaxError as err:
-            first = str(err).splitlines()[0]
-            raise EvalError(f"{p}:{number}: cannot parse formula {text!r}: {first}") from None
+            first, shown = str(err).splitlines()[0], text if len(text) <= 80 else text[:77] + "..."
+            raise EvalError(f"{p}:{number}: cannot parse formula {shown!r}: {first}") from None
         out.append((number, str(f)))
     if not out:
         raise EvalError(f"formula file {p} has no formula")

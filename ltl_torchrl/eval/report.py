@@ -30,7 +30,7 @@ from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.envs.render import render_rgb
 from ltl_torchrl.eval.planner import read_scalars
 from ltl_torchrl.ltl import ACTIONS, accepts, ground, parse
-from ltl_torchrl.trainer.common import repo_path, require_file, run_dir, setup
+from ltl_torchrl.runtime import repo_path, require_file, run_dir, setup
 
 CELL = 32  # render_rgb pixels per cell
 

@@ -1,4 +1,5 @@
-"""Stage ``eval``: score a parser checkpoint on a split beside the Random baseline (SPEC §6).
+"""Stage ``eval``: score a parser checkpoint on a split beside the Random baseline
+(docs/spec.md §6).
 
 ``python -m ltl_torchrl.trainer --config-name eval [checkpoint=...] [split=...]`` writes
 ``<run.root>/<run.name>/eval.json`` (the reports of :func:`ltl_torchrl.eval.parser.evaluate`,
@@ -16,7 +17,7 @@ from ltl_torchrl.data import load_commands
 from ltl_torchrl.eval.metrics import format_table
 from ltl_torchrl.eval.parser import evaluate
 from ltl_torchrl.models import load_parser, load_planner
-from ltl_torchrl.trainer.common import repo_path, require_file, run_dir, save_config, setup
+from ltl_torchrl.runtime import repo_path, require_file, run_dir, save_config, setup
 
 
 @dataclass

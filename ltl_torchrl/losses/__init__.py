@@ -1,5 +1,5 @@
-"""TorchRL loss modules: A2C and imitation of the oracle for the planner (SPEC §4), supervised
-losses for the parser (§5)."""
+"""TorchRL loss modules: A2C and imitation of the oracle for the planner (docs/spec.md §4),
+supervised losses for the parser (§5)."""
 
 from ltl_torchrl.losses.a2c import LOSS_KEYS, A2CConfig, PlannerA2C
 from ltl_torchrl.losses.imitation import PlannerImitation

@@ -16,10 +16,10 @@ weighted rows of :meth:`PseudoGold.replay_buffer` (``J = J_IML + α J_GEN``). We
 - ``"best"`` — the best-ranked formula only (classic IML's single pseudo-gold).
 
 :func:`edit_round` adds a local search to the sampling: the one-edit neighbours of each
-command's best formula (``ltl.neighbours``) that accept its demonstrations, the ``top`` most
-probable under a prior (the describer's ``log p(x | z)``), are rewarded and offered to the
-memory: a remembered ``house | (house | house)`` reaches ``house | (flag | house)``, which
-sampling from a parser settled on three slots rarely writes.
+command's best formula (``ltl.neighbours``) that accept its demonstrations, the ``top`` best
+by the reward's cheap factors and a prior (the describer's ``log p(x | z)``, or none), are
+rewarded and offered to the memory: a remembered ``house | (house | house)`` reaches
+``house | (flag | house)``, which sampling from a parser settled on three slots rarely writes.
 
 >>> from ltl_torchrl.ltl import parse
 >>> m = PseudoGold(size=2)
@@ -34,6 +34,7 @@ sampling from a parser settled on three slots rarely writes.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 
 import torch
@@ -174,30 +175,34 @@ class PseudoGold:
 
 
 def edit_round(memory: PseudoGold, edit: Callable[[Formula], list[Formula]],
-               rewards: FormulaRewards, prior: Prior, top: int, score: Score | None = None
-               ) -> dict[str, float]:
+               rewards: FormulaRewards, prior: Prior | None, top: int,
+               score: Score | None = None) -> dict[str, float]:
     """One round of local search around the memory (module doc): for each remembered command,
-    the neighbours ``edit(best)`` of its best formula that are not remembered and accept its
-    demonstrations (``rewards.accepted``, cheap), the ``top`` best by ``prior``, are rewarded
-    by ``rewards`` (the planner) and offered to ``memory.update`` with ``score``. Returns
-    counts for the logs: accepted neighbours, rewarded, entered."""
+    the neighbours ``edit(best)`` of its best formula that are not remembered and that the
+    reward does not zero (``rewards.factor``: acceptance, the early and size factors; cheap),
+    the ``top`` best by ``log factor + prior`` (``prior`` may be ``None``), are rewarded by
+    ``rewards`` and offered to ``memory.update`` with ``score``. Returns counts for the logs:
+    accepted neighbours, rewarded, entered."""
     cs: list[int] = []
     fs: list[Formula] = []
+    rank: list[float] = []
     for c in sorted(memory.memory):
         known = memory.memory[c]
         for g in edit(memory.formulas(c, 1)[0][0]):
-            if g not in known and rewards.accepted(c, g):
+            if g not in known and (factor := rewards.factor(c, g)) > 0:
                 cs.append(c)
                 fs.append(g)
+                rank.append(math.log(factor))
     counts = {"edit_accepted": float(len(fs)), "edit_rewarded": 0.0, "edit_added": 0.0}
     if not fs:
         return counts
-    p = prior(cs, fs).tolist()
+    if prior is not None:
+        rank = [r + p for r, p in zip(rank, prior(cs, fs).tolist(), strict=True)]
     by_command: dict[int, list[int]] = {}
     for i, c in enumerate(cs):
         by_command.setdefault(c, []).append(i)
     pick = [i for rows in by_command.values()
-            for i in sorted(rows, key=lambda j: -p[j])[:top]]
+            for i in sorted(rows, key=lambda j: -rank[j])[:top]]
     pc, pf = [cs[i] for i in pick], [fs[i] for i in pick]
     counts["edit_rewarded"] = float(len(pick))
     counts["edit_added"] = float(memory.update(pc, pf, rewards(pc, pf), score))

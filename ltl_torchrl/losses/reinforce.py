@@ -1,9 +1,10 @@
 """REINFORCE for the parser over :class:`~ltl_torchrl.envs.parse_env.ParseEnv` batches.
 
-``J = J_RL + α J_GEN`` (SPEC §5) with ``J_RL = -mean_{b,k} (R_bk - b_bk) log p(z_bk | x_b)``:
-TorchRL's :class:`~torchrl.objectives.ReinforceLoss` on the ``[B, K]`` one-step batch a
-collector returns (``B`` commands, ``K`` formulas each), plus the generator's ``J_GEN``.
-Baselines (``baseline``):
+``J = J_RL + α J_GEN`` (docs/spec.md §5.7) with
+``J_RL = -mean_{b,k} (R_bk - b_bk) log p(z_bk | x_b)``: TorchRL's
+:class:`~torchrl.objectives.ReinforceLoss` on the ``[B, K]`` one-step batch a collector returns
+(``B`` commands, ``K`` formulas each), plus the generator's ``J_GEN``. Baselines
+(``baseline``):
 
 - ``"mean"`` — the mean reward of the command's *other* ``K - 1`` samples (leave-one-out:
   unbiased, no parameters);

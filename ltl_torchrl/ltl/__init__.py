@@ -1,4 +1,5 @@
-"""LTL_f core: formulas, parsing, semantics, progression, DFAs, equivalence, tokens, sampling.
+"""LTL_f core: formulas, parsing, semantics, progression, DFAs, equivalence, tokens, sampling,
+simplification.
 
 Pure Python (numpy only for the decoding-mask and DFA tables); every later layer builds on it.
 
@@ -14,9 +15,15 @@ True
 
 from .automaton import DFA, accepts_cached, dfa_for
 from .edits import neighbours
-from .equivalence import distinguishing_trace, equivalent
+from .equivalence import (
+    MAX_PRODUCT_TRANSITIONS,
+    EquivalenceLimitError,
+    distinguishing_trace,
+    equivalent,
+    first_acceptance_equivalent,
+)
 from .formula import FALSE, TRUE, And, Atom, F, Formula, G, Not, Or, U, X, conj, disj
-from .parser import LTLSyntaxError, from_rpn, parse
+from .parser import MAX_FORMULA_SIZE, LTLSyntaxError, from_rpn, parse
 from .progression import normalize, progress
 from .sampling import (
     CLASSES,
@@ -34,6 +41,7 @@ from .sampling import (
     syntactic_class,
 )
 from .semantics import accepts, final, ground
+from .simplify import simplify
 from .symbols import (
     ACTIONS,
     ARITY,
@@ -55,12 +63,13 @@ from .tokens import BOS, EOS, PAD, Vocabulary
 
 __all__ = [
     "ACTIONS", "ARITY", "BASE_ATOMS", "BINARY", "BOS", "CLASSES", "CLOSER", "DFA", "EOS",
-    "FACINGS", "FALSE", "FULL", "ITEMS", "LANDMARKS", "OBJECT_IDS", "PAD", "PAPER",
-    "PAPER_CLASS_COUNTS", "PRECEDENCE", "PROPOSITIONS", "TRUE", "UNARY", "And", "Atom", "F",
+    "FACINGS", "FALSE", "FULL", "ITEMS", "LANDMARKS", "MAX_FORMULA_SIZE",
+    "MAX_PRODUCT_TRANSITIONS", "OBJECT_IDS", "PAD", "PAPER", "PAPER_CLASS_COUNTS", "PRECEDENCE",
+    "PROPOSITIONS", "TRUE", "UNARY", "And", "Atom", "EquivalenceLimitError", "F",
     "Formalism", "Formula", "G", "LTLSyntaxError", "Not", "Or", "U", "Vocabulary", "X",
     "accepts", "accepts_cached", "conj", "dfa_for", "disj", "distinguishing_trace",
-    "equivalent", "final", "from_rpn", "ground", "guarantee", "neighbours", "normalize",
-    "obligation",
+    "equivalent", "final", "first_acceptance_equivalent", "from_rpn", "ground", "guarantee",
+    "neighbours", "normalize", "obligation",
     "parse", "persistence", "progress", "reactivity", "recurrence", "safety", "sample_formula",
-    "sample_general", "sample_mixed", "sample_prop", "syntactic_class",
+    "sample_general", "sample_mixed", "sample_prop", "simplify", "syntactic_class",
 ]

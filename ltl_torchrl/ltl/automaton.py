@@ -17,6 +17,7 @@ import numpy as np
 from .diagrams import Diagrams, Node
 from .formula import Formula
 from .progression import FALSE_D, TRUE_D, dnf_final, dnf_formula, step_state, to_dnf
+from .semantics import check_step
 from .symbols import PROPOSITIONS
 
 _PROP_INDEX = {p: i for i, p in enumerate(PROPOSITIONS)}
@@ -228,7 +229,9 @@ class DFA:
 
     # ---- traces ----------------------------------------------------------------------
     def letter(self, props: Iterable[str]) -> int:
-        """The letter of a set of true proposition names (unknown names are ignored)."""
+        """The letter of a set of true proposition names (unknown names are ignored; a ``str``
+        or a non-name raises ``TypeError``, :func:`~ltl_torchrl.ltl.semantics.check_step`)."""
+        check_step(props)
         bit, b = self._bit, 0
         for p in props:
             b |= bit.get(p, 0)
@@ -268,8 +271,11 @@ class DFA:
         """Whether the non-empty ``trace`` satisfies the formula (same answer as ``accepts``).
 
         Steps given as frozensets hit a per-state cache (frozenset -> next state); other
-        collections are converted to letters first.
+        collections are converted to letters first (and checked: ``TypeError`` for ``str``).
         """
+        if isinstance(trace, str | bytes):
+            raise TypeError(f"a trace is a sequence of steps (sets of names), not the str "
+                            f"{trace!r}")
         if len(trace) == 0:
             raise ValueError("LTL_f traces are non-empty")
         s = 0

@@ -4,6 +4,11 @@
 (``□ ◇ ○ ¬ ∧ ∨``), plus the constants ``true``/``false``.  By default every syntactically valid
 formula over ``PROPOSITIONS`` is accepted; pass ``formalism=`` to reject ``!``/``X`` unless that
 formalism enables them, and ``atoms=`` to restrict (or ``atoms=None`` to allow any identifier).
+
+Both entry points accept at most :data:`MAX_FORMULA_SIZE` symbols (and ``parse`` at most that
+many nested parentheses): every recursive function on formulas (printing, grounding,
+evaluation, automata, this parser) then stays far inside Python's recursion limit, and a longer
+input is one ``LTLSyntaxError`` instead of a ``RecursionError`` somewhere later.
 """
 
 from __future__ import annotations
@@ -12,6 +17,10 @@ from collections.abc import Collection, Iterable
 
 from .formula import Formula
 from .symbols import ARITY, CONSTANTS, PRECEDENCE, PROPOSITIONS, RIGHT_ASSOC, UNARY, Formalism
+
+#: The most symbols (atoms, constants, operators) a parsed formula may have; the machine
+#: dataset's longest formula has 17, the decoders' budget is 20.
+MAX_FORMULA_SIZE = 128
 
 _OPERATOR_WORDS = {"G": "G", "F": "F", "X": "X", "U": "U"}
 _SYMBOLS = {
@@ -80,12 +89,32 @@ def _tokenize(text: str) -> list[tuple[str, str, int]]:
     return out
 
 
+def _check_size(toks: list[tuple[str, str, int]]) -> None:
+    """Raise ``LTLSyntaxError`` past ``MAX_FORMULA_SIZE`` symbols or nested parentheses (the
+    message leaves out the text: it is long)."""
+    symbols = depth = 0
+    for kind, _, pos in toks:
+        if kind == "(":
+            depth += 1
+            if depth > MAX_FORMULA_SIZE:
+                raise LTLSyntaxError(f"parentheses nested more than {MAX_FORMULA_SIZE} deep at "
+                                     f"column {pos + 1}", pos)
+        elif kind == ")":
+            depth -= 1
+        elif kind != "end":
+            symbols += 1
+            if symbols > MAX_FORMULA_SIZE:
+                raise LTLSyntaxError(f"formula longer than {MAX_FORMULA_SIZE} symbols (the "
+                                     f"symbol at column {pos + 1} is one too many)", pos)
+
+
 class _Parser:
     def __init__(self, text: str, atoms: Collection[str] | None, formalism: Formalism | None):
         self.text = text
         self.atoms = atoms
         self.formalism = formalism
         self.toks = _tokenize(text)
+        _check_size(self.toks)
         self.i = 0
 
     def error(self, what: str, pos: int, detail: str = "") -> LTLSyntaxError:
@@ -197,6 +226,9 @@ def from_rpn(
 
     if not toks:
         raise LTLSyntaxError("empty token sequence", 0, text)
+    if len(toks) > MAX_FORMULA_SIZE:
+        raise LTLSyntaxError(f"formula longer than {MAX_FORMULA_SIZE} symbols ({len(toks)} "
+                             "tokens)", MAX_FORMULA_SIZE)
     stack: list[Formula] = []
     for i, tok in enumerate(toks):
         arity = ARITY.get(tok)

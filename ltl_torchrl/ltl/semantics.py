@@ -25,17 +25,33 @@ def ground(f: Formula) -> Formula:
     return Formula(f.op, tuple(ground(c) for c in f.children))
 
 
+def check_step(step, t: int | None = None) -> None:
+    """Raise ``TypeError`` unless ``step`` (step ``t`` of a trace) is a collection of proposition
+    names: a ``str`` step would be read per character, or tested as a substring."""
+    if (isinstance(step, str | bytes) or not isinstance(step, Collection)
+            or not all(isinstance(p, str) for p in step)):
+        where = "a trace step" if t is None else f"trace step {t}"
+        raise TypeError(f"{where} is {step!r}: a step is a set of proposition names (not a str)")
+
+
 def accepts(f: Formula, trace: Sequence[Collection[str]]) -> bool:
     """Whether the non-empty finite ``trace`` (sets of true propositions, step 0 first)
     satisfies ``f``, by direct evaluation of the LTL_f definition at every position.
+
+    Raises ``ValueError`` for an empty trace and ``TypeError`` for a ``str`` trace or a step
+    that is not a collection of names (:func:`check_step`).
 
     >>> from ltl_torchrl.ltl import parse
     >>> accepts(parse("F apple & G !pear"), [set(), {"apple"}])
     True
     """
+    if isinstance(trace, str | bytes):
+        raise TypeError(f"a trace is a sequence of steps (sets of names), not the str {trace!r}")
     n = len(trace)
     if n == 0:
         raise ValueError("LTL_f traces are non-empty")
+    for t, step in enumerate(trace):
+        check_step(step, t)
     return _values(f, trace, n, {})[0]
 
 

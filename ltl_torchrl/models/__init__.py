@@ -1,4 +1,4 @@
-"""Models: the compositional recurrent planner (SPEC §4) and the parser (SPEC §5)."""
+"""Models: the compositional recurrent planner (docs/spec.md §4) and the parser (§5)."""
 
 from ltl_torchrl.models.decoder import AttnDecoder
 from ltl_torchrl.models.encoder import Encoded, Encoder

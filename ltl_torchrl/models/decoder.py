@@ -12,7 +12,7 @@ constraint.
 Decoding, batched over rows (sentences, or sentences × K samples):
 
 - :meth:`AttnDecoder.sample` — ancestral sampling with ε-dithering (with probability ε a
-  valid token uniformly, SPEC §5), or ``greedy=True``;
+  valid token uniformly, docs/spec.md §5.2), or ``greedy=True``;
 - :meth:`AttnDecoder.beam_search` — masked beam search (width 10 by default), optionally
   rescored by GNMT's length and coverage penalties;
 - :meth:`AttnDecoder.log_probs` — teacher-forced masked log-probabilities of given sequences.

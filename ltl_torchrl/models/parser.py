@@ -1,4 +1,4 @@
-"""The parser (SPEC §5): one encoder, a masked formula decoder and a sentence generator.
+"""The parser (docs/spec.md §5): one encoder, a masked formula decoder and a sentence generator.
 
 ``Parser`` holds a :class:`~.vocab.WordVocab`, an :class:`~.encoder.Encoder` (embeddings,
 GloVe-initialised when available, into a 2-layer BiLSTM) and two :class:`~.decoder.AttnDecoder`
@@ -34,6 +34,7 @@ from ltl_torchrl.ltl import Formalism, Formula, Vocabulary
 from ltl_torchrl.models.decoder import AttnDecoder, Decoded
 from ltl_torchrl.models.encoder import Encoded, Encoder
 from ltl_torchrl.models.vocab import WordModelCheckpoint, WordVocab, init_glove
+from ltl_torchrl.runtime import verify_checksum
 
 KIND = "parser"
 
@@ -53,7 +54,7 @@ class ParserConfig:
     max_words: int = 100  # longer sentences are cut (a 500-word input still parses)
     generator: bool = True
     glove: bool = True  # use GloVe when the optional extra is installed
-    negation: bool = False  # formalism switches (SPEC §1)
+    negation: bool = False  # formalism switches (docs/spec.md §1.9)
     next: bool = False
 
 
@@ -135,7 +136,11 @@ class Parser(WordModelCheckpoint, nn.Module):
               max_len: int | None = None, batch_size: int = 256, length_penalty: float = 0.0,
               coverage: float = 0.0) -> list[Formula]:
         """One formula per sentence (``mode``: ``beam``, ``greedy`` or ``sample``; the beam's
-        ``length_penalty`` α and ``coverage`` β: :meth:`AttnDecoder.beam_search`)."""
+        ``length_penalty`` α and ``coverage`` β: :meth:`AttnDecoder.beam_search`). A single
+        string is one sentence (a list of one formula); :class:`ltl_torchrl.Parser` adds the
+        n-best and notes."""
+        if isinstance(sentences, str):
+            sentences = [sentences]
         was = self.training
         self.eval()
         out: list[Formula] = []
@@ -158,8 +163,9 @@ class Parser(WordModelCheckpoint, nn.Module):
 
 
 def load_parser(path: str | Path, map_location: str | torch.device = "cpu") -> Parser:
-    """A :class:`Parser` from a checkpoint file (``Parser.payload`` saved with torch.save)."""
-    payload = torch.load(path, map_location=map_location, weights_only=True)
+    """A :class:`Parser` from a checkpoint file (``Parser.payload`` saved with torch.save or
+    ``save_checkpoint``, whose checksum is verified: ``CheckpointError`` if corrupted)."""
+    payload = verify_checksum(torch.load(path, map_location=map_location, weights_only=True), path)
     return Parser.from_payload(payload).eval()
 
 

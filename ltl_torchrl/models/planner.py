@@ -1,7 +1,7 @@
 """The compositional recurrent planner of Kuo, Katz & Barbu (2020), batched over different trees.
 
-The network is assembled per formula from its (grounded) syntax tree (SPEC §4): one module per
-node type (each of the 12 propositions, each operator of
+The network is assembled per formula from its (grounded) syntax tree (docs/spec.md §4.1): one
+module per node type (each of the 12 propositions, each operator of
 :data:`~ltl_torchrl.envs.formula_tensors.NODE_VOCAB`), weights shared across occurrences, a
 recurrent state per tree node. Per node and step, as in the released code::
 
@@ -75,6 +75,7 @@ from torchrl.modules import (
 
 from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.formula_tensors import ARITY, FORMULA_KEY, NODE_VOCAB
+from ltl_torchrl.runtime import save_checkpoint, verify_checksum
 
 __all__ = [
     "EMBED_KEY",
@@ -120,9 +121,10 @@ class PlannerConfig:
 
     ``detach_state`` cuts gradients through the recurrent state between steps (the released
     code detaches the GRU hidden state); off by default: full back-propagation through time.
-    ``memory_hidden > 0`` adds an input beyond SPEC §4: the memory of the cells seen so far
-    (``CraftEnv(memory=True)``), encoded once per row by a shared ``Linear(1352, memory_hidden)``
-    and ReLU and read by every module beside the observation; 0 (default): SPEC §4's input.
+    ``memory_hidden > 0`` adds an input beyond the paper (docs/spec.md §2.6): the memory of the
+    cells seen so far (``CraftEnv(memory=True)``), encoded once per row by a shared
+    ``Linear(1352, memory_hidden)`` and ReLU and read by every module beside the observation; 0
+    (default): the input of docs/spec.md §4.1.
     """
 
     obs_dim: int = OBS_DIM
@@ -709,9 +711,10 @@ def make_planner_actor_critic(net: CompositionalPlanner, max_nodes: int,
 
 # ---------------------------------------------------------------------- checkpoints
 def save_planner(net: CompositionalPlanner, path: str | Path, **extra: Any) -> None:
-    """Write ``{"planner_config", "state_dict", **extra}`` to ``path`` (``torch.save``)."""
-    torch.save({"planner_config": net.config.to_dict(), "state_dict": net.state_dict(), **extra},
-               path)
+    """Write ``{"planner_config", "state_dict", **extra}`` to ``path`` (``save_checkpoint``:
+    atomic, with a checksum)."""
+    save_checkpoint(path, {"planner_config": net.config.to_dict(), "state_dict": net.state_dict(),
+                           **extra})
 
 
 def load_planner(path: str | Path, map_location: torch.device | str | None = "cpu",
@@ -725,8 +728,9 @@ def load_planner(path: str | Path, map_location: torch.device | str | None = "cp
     Raises:
         ValueError: the file has no ``planner_config`` or its architecture differs from
             ``expected``.
+        CheckpointError: the file's contents differ from its stored checksum (corrupted).
     """
-    ckpt = torch.load(path, map_location=map_location, weights_only=True)
+    ckpt = verify_checksum(torch.load(path, map_location=map_location, weights_only=True), path)
     if not isinstance(ckpt, Mapping) or "planner_config" not in ckpt:
         raise ValueError(f"{path} is not a planner checkpoint (no 'planner_config' entry)")
     config = PlannerConfig.from_dict(ckpt["planner_config"])

@@ -3,11 +3,12 @@
 Both functions take many (formula, map) pairs at once and run them as one batch (padded over
 time), stepping the Craft world with :mod:`ltl_torchrl.envs.world`.
 
-Formulas. The planner reads *grounded* formulas (SPEC §1: every base atom ``p`` replaced by
-``(closer_p U p)``). Both functions ground their input themselves: with ``grounded=None``
-(default) a formula that mentions no ``closer_*`` atom is grounded with
-:func:`ltl_torchrl.ltl.ground` and one that does is taken as already grounded; ``grounded=True``
-takes every formula as given, ``grounded=False`` grounds every one. Strings are parsed.
+Formulas. The planner reads *grounded* formulas (docs/spec.md §1.6: every base atom ``p``
+replaced by ``(closer_p U p)``). Both functions ground their input themselves: with
+``grounded=None`` (default) a formula that mentions no ``closer_*`` atom is grounded with
+:func:`ltl_torchrl.ltl.ground` and one that does is taken as already grounded;
+``grounded=True`` takes every formula as given, ``grounded=False`` grounds every one. Strings
+are parsed.
 
 Example:
     >>> from ltl_torchrl.envs import Map
@@ -149,7 +150,7 @@ def rollout(planner: nn.Module, formulas: Sequence[Formula | str],
             horizon: int = W.HORIZON, *, grounded: bool | None = None,
             max_nodes: int | None = None, generator: torch.Generator | None = None
             ) -> dict[str, Any]:
-    """Execute the planner on each (formula, map) pair under the task semantics (SPEC §2).
+    """Execute the planner on each (formula, map) pair under the task semantics (docs/spec.md §2.7).
 
     An episode succeeds at the first step at which the trace so far (propositions at steps
     ``0..t``, the start included) satisfies the grounded formula; it fails when progression

@@ -1,19 +1,45 @@
-"""What every training stage shares: config validation, run directory, seeding, threads."""
+"""What every training stage shares: config validation, run directory, seeding, threads.
+
+Run directories, input files and seeding live in :mod:`ltl_torchrl.runtime` (below every layer,
+so the ``eval`` / ``report`` stages of :mod:`ltl_torchrl.eval` use them without importing the
+trainer); this module re-exports them beside the config validation and the ``run_tag`` resolver.
+"""
 
 from __future__ import annotations
 
-import random
 from dataclasses import is_dataclass
-from pathlib import Path
-from typing import Any, TypeVar
+from typing import TypeVar
 
-import numpy as np
-import torch
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-CONFIG_DIR = REPO_ROOT / "configs"
+from ltl_torchrl.runtime import (
+    PACKAGE_DIR,
+    REPO_ROOT,
+    ConfigError,
+    repo_path,
+    require_file,
+    run_dir,
+    save_config,
+    setup,
+)
+
+__all__ = [
+    "CONFIG_DIR",
+    "PACKAGE_DIR",
+    "REPO_ROOT",
+    "WEAK_TAGS",
+    "ConfigError",
+    "repo_path",
+    "require_file",
+    "run_dir",
+    "run_tag",
+    "save_config",
+    "setup",
+    "validate",
+]
+
+CONFIG_DIR = PACKAGE_DIR / "configs"  # in a checkout, a link to the top-level configs/
 
 T = TypeVar("T")
 
@@ -33,10 +59,6 @@ def run_tag(method: str, generator: bool | str = False) -> str:
 OmegaConf.register_new_resolver("run_tag", run_tag, replace=True)
 
 
-class ConfigError(ValueError):
-    """A config that names an unknown key, has a wrong type, or points at a missing file."""
-
-
 def validate(cfg: DictConfig | dict, schema: type[T], where: str) -> T:
     """Merge ``cfg`` onto the dataclass ``schema``; unknown keys and wrong types raise ConfigError.
 
@@ -51,37 +73,3 @@ def validate(cfg: DictConfig | dict, schema: type[T], where: str) -> T:
         msg = str(err).splitlines()[0]
         key = getattr(err, "full_key", None)
         raise ConfigError(f"invalid {where} config{f' at {key!r}' if key else ''}: {msg}") from None
-
-
-def repo_path(p: str | Path) -> Path:
-    """``p`` as an absolute path; relative paths are taken from the repo root."""
-    q = Path(p).expanduser()
-    return q if q.is_absolute() else REPO_ROOT / q
-
-
-def require_file(path: str | Path, what: str) -> Path:
-    """An input file that must exist before a stage starts (checkpoints, dataset splits)."""
-    p = Path(path).expanduser().absolute()
-    if not p.is_file():
-        raise ConfigError(f"{what} {p} does not exist")
-    return p
-
-
-def setup(seed: int, threads: int = 1) -> None:
-    """Seed every generator a stage may touch and pin torch's thread count (1 by default)."""
-    torch.set_num_threads(threads)
-    random.seed(seed)
-    np.random.seed(seed)
-    torch.manual_seed(seed)
-
-
-def run_dir(root: str | Path, name: str) -> Path:
-    """The absolute directory of one run; the same command always finds the same directory."""
-    d = Path(root).expanduser().absolute() / name
-    d.mkdir(parents=True, exist_ok=True)
-    return d
-
-
-def save_config(cfg: Any, directory: Path) -> None:
-    """Write the resolved config beside the results (``config.yaml``)."""
-    (directory / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg)))

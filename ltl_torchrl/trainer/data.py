@@ -1,4 +1,5 @@
-"""Stage ``data``: generate a dataset (SPEC §3) into ``out``, skipped when it is already there."""
+"""Stage ``data``: generate a dataset (docs/spec.md §3) into ``out``, skipped when it is already
+there."""
 
 from __future__ import annotations
 

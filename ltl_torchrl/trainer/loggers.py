@@ -1,11 +1,13 @@
 """Experiment dashboards through TorchRL loggers: CSV always, wandb (offline by default), TB.
 
-Scalars, and rendered executions of the robot as videos (:func:`log_executions`).
+Scalars, and rendered executions of the robot as videos (:func:`log_executions`). The GIFs for
+wandb are encoded with Pillow (:func:`~ltl_torchrl.envs.render.save_gif`), so no video
+library is needed.
 """
 
 from __future__ import annotations
 
-import importlib.util
+import io
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -19,14 +21,12 @@ from torchrl.record.loggers import Logger, TensorboardLogger, WandbLogger
 from torchrl.record.loggers.csv import CSVLogger
 
 from ltl_torchrl.envs.maps import Map
-from ltl_torchrl.envs.render import render_execution
+from ltl_torchrl.envs.render import render_execution, save_gif
 from ltl_torchrl.ltl import Formula
 from ltl_torchrl.models import rollout
 from ltl_torchrl.trainer.common import ConfigError
 
 VIDEO_FPS = 2  # one frame per robot step: slow enough to follow
-# the module each logger's ``log_video`` encodes with (TensorBoard's needs moviepy < 2)
-_VIDEO_ENCODER = {WandbLogger: "moviepy", TensorboardLogger: "moviepy.editor"}
 
 
 @dataclass
@@ -40,20 +40,9 @@ class LoggerConfig:
     video_interval: int = 1  # rendered executions every this many epochs (0: none)
 
 
-def _can_encode(logger: Logger) -> bool:
-    """Whether ``logger.log_video`` can encode a video with what is installed."""
-    module = next((m for cls, m in _VIDEO_ENCODER.items() if isinstance(logger, cls)), None)
-    if module is None:
-        return True
-    try:
-        return importlib.util.find_spec(module) is not None
-    except ImportError:  # the parent package is missing
-        return False
-
-
 def frame_grid(frames: Tensor, cols: int = 7) -> np.ndarray:
     """``uint8 [H', W', 3]``: the frames ``[T, 3, H, W]`` in rows of ``cols``, a still of a
-    video for dashboards that cannot encode one."""
+    video for TensorBoard (its GIF encoder needs ``moviepy.editor``, gone in moviepy 2)."""
     t, c, h, w = frames.shape
     rows = -(-t // cols)
     pad = frames.new_full((rows * cols - t, c, h, w), 255)
@@ -79,23 +68,24 @@ class Loggers:
         """Log ``frames`` (``uint8 [T, 3, H, W]``) as the video ``name`` at ``step``.
 
         CSV: ``<csv dir>/videos/<name>_<step>.pt`` (``torch.load`` gives ``[1, T, 3, H, W]``);
-        wandb: a GIF in the media panel; TensorBoard: a GIF. Where the encoder is missing
-        (wandb without moviepy, TensorBoard without ``moviepy.editor``), an image of the
-        frames in a grid instead.
+        wandb: a GIF (``VIDEO_FPS``) in the media panel; TensorBoard: an image of the frames
+        in rows of 7 (:func:`frame_grid`).
         """
         if frames.dtype != torch.uint8 or frames.dim() != 4 or frames.shape[1] != 3:
             raise ValueError(f"frames must be a uint8 [T, 3, H, W] tensor, got {frames.dtype} "
                              f"{list(frames.shape)}")
         for logger in self.loggers:
-            if _can_encode(logger):
-                logger.log_video(name, frames[None], step=step, fps=VIDEO_FPS,
-                                 **({"format": "gif"} if isinstance(logger, WandbLogger) else {}))
-            elif isinstance(logger, WandbLogger):
+            if isinstance(logger, WandbLogger):
                 import wandb
 
-                logger.log_metrics({name: wandb.Image(frame_grid(frames))}, step=step)
-            else:
+                gif = io.BytesIO()
+                save_gif(frames, gif, fps=VIDEO_FPS)
+                gif.seek(0)
+                logger.log_metrics({name: wandb.Video(gif, format="gif")}, step=step)
+            elif isinstance(logger, TensorboardLogger):
                 logger.experiment.add_image(name, frame_grid(frames), step, dataformats="HWC")
+            else:
+                logger.log_video(name, frames[None], step=step, fps=VIDEO_FPS)
 
     def log_hparams(self, cfg: dict[str, Any]) -> None:
         for logger in self.loggers:

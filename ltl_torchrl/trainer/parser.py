@@ -41,6 +41,7 @@ from ltl_torchrl.models import Parser, ParserConfig, WordVocab
 from ltl_torchrl.models.seq2seq import Seq2SeqAgent, Seq2SeqConfig
 from ltl_torchrl.trainer.checkpoint import load_checkpoint, save_checkpoint
 from ltl_torchrl.trainer.common import (
+    REPO_ROOT,
     ConfigError,
     repo_path,
     require_file,
@@ -75,7 +76,13 @@ class WeakConfig:
     """Weak supervision (``method=reinforce | iml``): exploration, reward, schedules."""
 
     planner: str = "checkpoints/planner.pt"  # the reward's planner (SPEC §5)
-    reward: str = "planner"  # planner: R(z, E) of SPEC §5 | accept: 1 if every demo accepted
+    reward: str = "planner"  # the demonstrator model of R(z, E): planner (the paper's: the
+    #                          learned planner's likelihood) | rational | maxent (exact models,
+    #                          data/demonstrators.py) | accept (1 if every demo is accepted)
+    demo_epsilon: float = 0.01  # rational / maxent: weight of off-model behaviour (ε)
+    maxent_slack: int = 2  # maxent: steps beyond each demo's length in the episode count
+    select: str = "exec"  # the exported epoch's validation criterion: exec (ties: reward) |
+    #                       reward (the mean R of greedy parses; ties: exec)
     early_factor: float = 1.0  # R(z, E) * this when z accepts a demo before its end (SPEC §2
     #                            episodes would stop there); 1: SPEC §5, 0: such z earn 0
     size_decay: float = 1.0  # R(z, E) * size_decay ** (tokens of z): simplicity prior (1: off)
@@ -93,8 +100,13 @@ class WeakConfig:
     fit_passes: int = 4  # iml: passes over the memory after each exploration round
     describe: float = 0.0  # iml: λ, rank the memory by log R + λ log p(x | z) (0: by R)
     memory_keep: int = 0  # iml: formulas ranked per command, the `memory` best trained (0: memory)
-    edits: int = 0  # iml: neighbours of each best formula rewarded per epoch, chosen by the
-    #                 describer (0: off; needs describe > 0)
+    edits: int = 0  # iml: neighbours of each best formula rewarded per epoch, ranked by the
+    #                 reward's factors and the describer when on (0: off)
+    mine: int = 0  # iml: mined formulas per command offered to the memory before the first
+    #                fit (ltl/mining.py; 0: off)
+    mine_terms: int = 3  # iml: most temporal terms in a mined formula (1..3)
+    wraps: list[str] = field(default_factory=list)  # iml edits: unary operators that may
+    #                 wrap a subformula (e.g. [F, G]; empty: the search never adds one)
 
 
 @dataclass
@@ -104,6 +116,7 @@ class RunConfig:
     resume: bool = True
     max_minutes: float = 20.0  # stop after the epoch that crosses this budget (over restarts)
     export: str = "checkpoints/parser-supervised.pt"  # the released (best validation) model
+    overwrite: bool = False  # true: the export may replace a released file in checkpoints/
 
 
 @dataclass
@@ -126,6 +139,9 @@ def _splits(cfg: Config, need_formula: bool) -> tuple[list[Command], list[Comman
     d = repo_path(cfg.data.dir)
     train, val = (load_commands(require_file(d / f"{s}.jsonl", f"{s} split"), need_formula)
                   for s in ("train", "val"))
+    for name, split in (("train", train), ("val", val)):
+        if not split:  # no validation: no epoch could be chosen to export
+            raise ConfigError(f"{d / name}.jsonl has no commands")
     return train, val
 
 
@@ -133,6 +149,7 @@ class _Run:
     """Run directory, loggers, resume state and the time budget of one training run."""
 
     def __init__(self, cfg: Config):
+        check_run(cfg.run)
         self.cfg, self.dir = cfg, run_dir(repo_path(cfg.run.root), cfg.run.name)
         save_config(cfg, self.dir)
         self.last = self.dir / "checkpoint.pt"
@@ -162,6 +179,19 @@ class _Run:
             "best": best, "history": history, "rng": torch.get_rng_state(), "state": state,
             "elapsed_s": self.elapsed(),
         })
+
+
+def check_run(run: RunConfig) -> None:
+    """Refuse, before anything is written, a time budget that trains nothing and an export
+    that would replace a released file (``checkpoints/``) unless ``run.overwrite``."""
+    if not run.max_minutes > 0:
+        raise ConfigError(f"run.max_minutes must be > 0, got {run.max_minutes}")
+    export = repo_path(run.export).resolve()
+    released = (REPO_ROOT / "checkpoints").resolve()
+    if export.is_file() and export.is_relative_to(released) and not run.overwrite:
+        raise ConfigError(f"run.export={run.export} is a released file: export elsewhere "
+                          f"(e.g. run.export=runs/{run.name}/parser.pt) or pass "
+                          "run.overwrite=true to replace it")
 
 
 def _arch(cfg: Config) -> dict:
@@ -254,14 +284,22 @@ def _fit(cfg: Config, model, train_epoch: Callable[[int, torch.optim.Optimizer],
 
 
 def _dataset_epochs(cfg: Config, model, data: TensorDict, loss_fn: Callable):
-    """``train_epoch`` for a fixed dataset: every row once per epoch, in minibatches."""
-    rb = ReplayBuffer(storage=LazyTensorStorage(len(data)), sampler=SamplerWithoutReplacement(),
-                      batch_size=cfg.optim.batch_size)
-    rb.extend(data)
+    """``train_epoch`` for a fixed dataset: every row once per epoch, in minibatches.
+
+    Each epoch gets a new buffer, so its order is drawn from the RNG state the checkpoint
+    saves (a sampler kept across epochs holds the next order, drawn at the end of the last
+    one, where a resumed run could not see it).
+    """
     steps = math.ceil(len(data) / cfg.optim.batch_size)
     params = list(model.parameters())
-    return lambda epoch, optim: minibatch_epoch(rb, steps, loss_fn, optim, params,
-                                                cfg.optim.grad_clip)
+
+    def epoch(_: int, optim) -> dict[str, float]:
+        rb = ReplayBuffer(storage=LazyTensorStorage(len(data)),
+                          sampler=SamplerWithoutReplacement(), batch_size=cfg.optim.batch_size)
+        rb.extend(data)
+        return minibatch_epoch(rb, steps, loss_fn, optim, params, cfg.optim.grad_clip)
+
+    return epoch
 
 
 # ---- supervised ------------------------------------------------------------------------
@@ -387,6 +425,10 @@ METHODS: dict[str, Callable[[Config], dict]] = {
 
 
 def run(cfg: Config) -> dict:
+    for key, value in (("threads", cfg.threads), ("optim.epochs", cfg.optim.epochs),
+                       ("optim.batch_size", cfg.optim.batch_size)):
+        if value < 1:
+            raise ConfigError(f"{key} must be >= 1, got {value}")
     setup(cfg.seed, cfg.threads)
     if cfg.method not in METHODS:
         raise ConfigError(f"method={cfg.method!r} is not available; known: {', '.join(METHODS)}")

@@ -1,4 +1,4 @@
-"""Pretrain the compositional planner: imitation of the oracle, then A2C/PPO (SPEC §4).
+"""Pretrain the compositional planner: imitation of the oracle, then A2C/PPO (docs/spec.md §4).
 
     python -m ltl_torchrl.trainer --config-name planner [key=value ...]
 
@@ -78,7 +78,8 @@ DEMOS_FORMAT = 2  # demos.pt layout: 2 = with the optimal/distance labels and fo
 # ------------------------------------------------------------------------------ config
 @dataclass
 class ModelConfig:
-    """The ``model`` group: the planner's sizes (SPEC §4 defaults: 64 / 64 / 32; memory off)."""
+    """The ``model`` group: the planner's sizes (docs/spec.md §4.1 defaults: 64 / 64 / 32; memory
+    off)."""
 
     obs_hidden: int = 64
     rnn_hidden: int = 64

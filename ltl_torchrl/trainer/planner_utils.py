@@ -1,8 +1,10 @@
 """Factories of planner training: formulas, env, model, held-out sets and greedy evaluation.
 
 The ``utils_<domain>.py`` of TorchRL's sota-implementations: everything the training loop
-(:mod:`ltl_torchrl.trainer.planner`) and the evaluation CLI (:mod:`ltl_torchrl.eval.planner`)
-build, so that the loop reads like the algorithm.
+(:mod:`ltl_torchrl.trainer.planner`) builds, so that the loop reads like the algorithm. The
+evaluation episodes it shares with the evaluation CLI (``EvalItem``, ``draw_feasible_maps``,
+``run_episodes``, ``success_table``, ``uniform_policy``, ``write_items``) live in
+:mod:`ltl_torchrl.models.planner_episodes` and are re-exported here.
 
 Held-out partition. A formula is *held out* when the SHA-256 of its canonical (ungrounded) text
 falls in the first ``heldout_fraction`` of the hash range (:func:`is_heldout`). The training
@@ -13,10 +15,10 @@ every process and every run.
 
 Evaluation sets. One per class of ``ltl.CLASSES`` (class samplers, at most ``class_max_size``
 symbols) and one of general formulas (``ltl.sample_general``, at most ``general_max_size``
-symbols), distinct formulas each on a fresh map drawn by the SPEC §2 rules. A (formula, map)
-pair is kept only if the BFS oracle (:mod:`ltl_torchrl.data.oracle`) finds a demonstration
-within the horizon and the formula is not already satisfied at step 0: the oracle's success is
-100% by construction, and every failure of the planner is its own.
+symbols), distinct formulas each on a fresh map drawn by the docs/spec.md §2.5 rules. A
+(formula, map) pair is kept only if the BFS oracle (:mod:`ltl_torchrl.data.oracle`) finds a
+demonstration within the horizon and the formula is not already satisfied at step 0: the
+oracle's success is 100% by construction, and every failure of the planner is its own.
 """
 
 from __future__ import annotations
@@ -24,11 +26,9 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
-import json
 import random
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import torch
 from tensordict import NonTensorStack, TensorDict
@@ -36,8 +36,8 @@ from torch import Tensor
 from torchrl.envs import Compose, InitTracker, TransformedEnv
 from tqdm import tqdm
 
-from ltl_torchrl.data.belief import belief_actions, named_kinds
-from ltl_torchrl.data.oracle import TransitionCache, optimal_actions, solve_batch
+from ltl_torchrl.data.belief import belief_actions
+from ltl_torchrl.data.oracle import TransitionCache, optimal_actions
 from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.formula_tensors import FORMULA_KEY, FormulaTrees, tree_tensors
 from ltl_torchrl.envs.maps import Map, layout_to_maps, maps_to_layout
@@ -51,9 +51,16 @@ from ltl_torchrl.models.planner import (
     make_planner_actor_critic,
 )
 from ltl_torchrl.models.planner_api import rollout
-
-GENERAL = "general"
-EVAL_SETS = (*CLASSES, GENERAL)
+from ltl_torchrl.models.planner_episodes import (  # re-exported: the training loop's evaluation
+    EVAL_SETS,  # noqa: F401
+    GENERAL,
+    EvalItem,
+    draw_feasible_maps,
+    run_episodes,  # noqa: F401
+    success_table,  # noqa: F401
+    uniform_policy,  # noqa: F401
+    write_items,  # noqa: F401
+)
 
 
 @dataclass
@@ -191,56 +198,7 @@ def make_actor_critic(planner: PlannerConfig, max_nodes: int) -> PlannerActorCri
     return make_planner_actor_critic(CompositionalPlanner(planner), max_nodes=max_nodes)
 
 
-# ------------------------------------------------------------------------------ eval sets
-@dataclass(frozen=True)
-class EvalItem:
-    """One evaluation episode: an ungrounded formula, its set name, a start map and the
-    oracle's demonstration (``actions``: empty when unknown)."""
-
-    formula: str
-    cls: str
-    map: Map
-    actions: tuple[str, ...] = ()
-
-    def to_json(self) -> dict:
-        demo = {"map": self.map.to_json()}
-        if self.actions:
-            demo["actions"] = list(self.actions)
-        return {"formula": self.formula, "class": self.cls, "demos": [demo]}
-
-
-def draw_feasible_maps(
-    formulas: Sequence[Formula],
-    generator: torch.Generator,
-    candidates: int = 8,
-    horizon: int = W.HORIZON,
-) -> list[tuple[Map, tuple[str, ...]] | None]:
-    """For each (ungrounded) formula, a fresh map on which the oracle satisfies it.
-
-    ``candidates`` maps per formula are drawn at once (objects the formula names are always
-    placed); the first one with a demonstration of at least one action (not satisfied at step
-    0) is kept, with the demonstration. ``None`` where no candidate is feasible.
-    """
-    out: list[tuple[Map, tuple[str, ...]] | None] = []
-    if not formulas:
-        return out
-    grounded = [ground(f) for f in formulas]
-    required = named_kinds(formulas)
-    rows = torch.arange(len(formulas)).repeat_interleave(candidates)
-    layout = W.sample_layout(len(rows), generator, required[rows])
-    sols = solve_batch([grounded[i] for i in rows.tolist()], layout, generator, horizon)
-    maps = layout_to_maps(*layout)
-    for i in range(len(formulas)):
-        found = None
-        for j in range(i * candidates, (i + 1) * candidates):
-            s = sols[j]
-            if s is not None and not s.at_start:
-                found = (maps[j], tuple(s.actions))
-                break
-        out.append(found)
-    return out
-
-
+# ------------------------------------------------------------------------------ demonstrations
 def make_demos(cfg: EnvConfig, n: int, seed: int, candidates: int = 2,
                progress: bool = False) -> TensorDict:
     """``n`` oracle demonstrations for :class:`~ltl_torchrl.losses.imitation.PlannerImitation`:
@@ -327,6 +285,7 @@ def expert_labels(rows: TensorDict, formulas: Sequence[Formula], expert: str = "
                            cache=cache)
 
 
+# ------------------------------------------------------------------------------ eval sets
 def make_heldout_sets(
     env: EnvConfig, per_class: int, general: int, seed: int, max_rounds: int = 10,
     candidates: int = 4,
@@ -369,60 +328,3 @@ def make_heldout_sets(
                 break
         items += kept
     return items
-
-
-def write_items(path: str | Path, items: Sequence[EvalItem]) -> None:
-    """Evaluation items as JSON Lines (``formula``, ``class``, ``demos: [{map, actions}]``)."""
-    with open(path, "w", encoding="utf-8") as fh:
-        for it in items:
-            fh.write(json.dumps(it.to_json(), sort_keys=True) + "\n")
-
-
-# ------------------------------------------------------------------------------ evaluation
-def uniform_policy(planner: PlannerConfig) -> CompositionalPlanner:
-    """A planner whose action distribution is uniform (zero actor head): the random policy."""
-    net = CompositionalPlanner(planner)
-    with torch.no_grad():
-        net.actor.weight.zero_()
-        net.actor.bias.zero_()
-    return net
-
-
-def run_episodes(
-    net: CompositionalPlanner,
-    items: Sequence[EvalItem],
-    greedy: bool = True,
-    seed: int = 0,
-    horizon: int = W.HORIZON,
-    chunk: int = 512,
-) -> tuple[list[bool], list[int]]:
-    """Success and episode length (actions taken) of ``net`` on every item, in batches."""
-    gen = torch.Generator(device=net.device).manual_seed(seed)
-    success: list[bool] = []
-    lengths: list[int] = []
-    was_training = net.training
-    net.eval()
-    for lo in range(0, len(items), chunk):
-        part = items[lo: lo + chunk]
-        out = rollout(net, [it.formula for it in part], [it.map for it in part], greedy=greedy,
-                      horizon=horizon, grounded=False, generator=gen)
-        success += out["success"].tolist()
-        lengths += [len(a) for a in out["actions"]]
-    net.train(was_training)
-    return success, lengths
-
-
-def success_table(items: Sequence[EvalItem], success: Sequence[bool]) -> dict[str, float]:
-    """``{set name: success rate}`` plus ``classes`` (all class items) and ``all``."""
-    table: dict[str, float] = {}
-    groups: dict[str, list[bool]] = {}
-    for it, ok in zip(items, success, strict=True):
-        groups.setdefault(it.cls, []).append(bool(ok))
-    for name in sorted(groups, key=lambda n: (EVAL_SETS + (n,)).index(n)):
-        table[name] = sum(groups[name]) / len(groups[name])
-    in_classes = [ok for it, ok in zip(items, success, strict=True) if it.cls in CLASSES]
-    if in_classes:
-        table["classes"] = sum(in_classes) / len(in_classes)
-    if success:
-        table["all"] = sum(map(bool, success)) / len(success)
-    return table

@@ -19,8 +19,12 @@ the planner's mean likelihood of the demonstrated actions; cached per (command, 
   before each fit (a generative ranker: formulas that leave out what the command says rank
   lower), and keeps ``weak.memory_keep`` of them for re-ranking. With ``weak.edits`` k > 0,
   a local search follows (:func:`~ltl_torchrl.losses.iml.edit_round`): the k accepted
-  one-edit neighbours of each command's best formula that the describer finds likeliest are
-  rewarded and offered to the memory.
+  one-edit neighbours of each command's best formula (``weak.wraps``: also those with one more
+  temporal operator) that the reward's cheap factors and the describer (when on) rank first
+  are rewarded and offered to the memory. With ``weak.mine`` m > 0, the memory starts from
+  the m smallest formulas of a normal-form hypothesis space that each command's
+  demonstrations first satisfy at their last step (:func:`~ltl_torchrl.ltl.mining.mine`;
+  specification mining from the traces alone), rewarded before the first fit.
 
 Schedules per epoch: the curriculum on the sampling budget (``budget_start`` tokens, +
 ``budget_step`` every ``budget_every`` epochs), ε from ``epsilon`` to ``epsilon_final``, α
@@ -46,11 +50,13 @@ from tqdm.auto import trange
 
 from ltl_torchrl.collectors import make_collector
 from ltl_torchrl.data import Command
+from ltl_torchrl.data.demonstrators import DEMONSTRATORS, MaxEntScorer, RationalScorer
 from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv
 from ltl_torchrl.losses import SupervisedLoss
 from ltl_torchrl.losses.iml import WEIGHTINGS, DescriberLoss, Prior, PseudoGold, edit_round
 from ltl_torchrl.losses.reinforce import BASELINES, ParserReinforce
 from ltl_torchrl.ltl import Formula, Vocabulary, neighbours
+from ltl_torchrl.ltl.mining import mine
 from ltl_torchrl.ltl.tokens import PAD
 from ltl_torchrl.models import (
     CompositionalPlanner,
@@ -76,7 +82,8 @@ from ltl_torchrl.trainer.parser import (
     parser_val_metrics,
 )
 
-REWARDS = ("planner", "accept")
+REWARDS = ("planner", "accept", *DEMONSTRATORS)
+SELECTIONS = ("exec", "reward")  # the validation metric that picks the exported epoch
 VIDEO_COMMANDS = 2  # validation commands whose execution is logged (logger.video_interval)
 
 
@@ -84,6 +91,12 @@ def check(cfg: Config) -> None:
     w = cfg.weak
     if w.reward not in REWARDS:
         raise ConfigError(f"weak.reward={w.reward!r} is not one of {', '.join(REWARDS)}")
+    if not 0 < w.demo_epsilon < 1:
+        raise ConfigError(f"weak.demo_epsilon must be in (0, 1), got {w.demo_epsilon}")
+    if w.maxent_slack < 0:
+        raise ConfigError(f"weak.maxent_slack must be >= 0, got {w.maxent_slack}")
+    if w.select not in SELECTIONS:
+        raise ConfigError(f"weak.select={w.select!r} is not one of {', '.join(SELECTIONS)}")
     if w.baseline not in BASELINES:
         raise ConfigError(f"weak.baseline={w.baseline!r} is not one of {', '.join(BASELINES)}")
     if w.weighting not in WEIGHTINGS:
@@ -101,8 +114,16 @@ def check(cfg: Config) -> None:
         raise ConfigError("weak.describe > 0 ranks the IML memory: it needs method=iml")
     if w.edits < 0:
         raise ConfigError(f"weak.edits must be >= 0, got {w.edits}")
-    if w.edits > 0 and w.describe <= 0:
-        raise ConfigError("weak.edits > 0 searches with the describer: it needs weak.describe > 0")
+    if w.mine < 0 or not 1 <= w.mine_terms <= 3:
+        raise ConfigError(f"weak.mine must be >= 0 and weak.mine_terms 1..3, got {w.mine} and "
+                          f"{w.mine_terms}")
+    if w.mine > 0 and cfg.method != "iml":
+        raise ConfigError("weak.mine > 0 seeds the IML memory: it needs method=iml")
+    if w.edits > 0 and cfg.method != "iml":
+        raise ConfigError("weak.edits > 0 searches around the IML memory: it needs method=iml")
+    unknown = sorted(set(w.wraps) - {"F", "G", "X", "!"})
+    if unknown:
+        raise ConfigError(f"weak.wraps: {unknown} are not unary operators (F, G, X, !)")
     if w.memory_keep and w.memory_keep < w.memory:
         raise ConfigError(f"weak.memory_keep must be 0 or >= weak.memory={w.memory}, got "
                           f"{w.memory_keep}")
@@ -137,14 +158,20 @@ def reward_planner(cfg: Config) -> CompositionalPlanner | None:
 
 def make_rewards(commands: Sequence[Command], planner: CompositionalPlanner | None,
                  w: WeakConfig) -> FormulaRewards:
-    """``R(z, E)`` for ``commands`` (cached): acceptance, then the planner's likelihood (only
-    acceptance without a planner), times ``w.early_factor`` and ``w.size_decay`` (class doc of
-    ``FormulaRewards``)."""
-    scorer = None if planner is None else PlannerScorer(planner, [c.demos for c in commands])
+    """``R(z, E)`` for ``commands`` (cached): acceptance, then the demonstrator model of
+    ``w.reward`` — the planner's likelihood (``planner``), the rational or maximum-entropy
+    demonstrator's (``data.demonstrators``), or acceptance alone (``accept``) — times
+    ``w.early_factor`` and ``w.size_decay`` (class doc of ``FormulaRewards``)."""
+    demos = [c.demos for c in commands]
     try:
+        scorer = {"planner": lambda: PlannerScorer(planner, demos),
+                  "rational": lambda: RationalScorer(demos, epsilon=w.demo_epsilon),
+                  "maxent": lambda: MaxEntScorer(demos, epsilon=w.demo_epsilon,
+                                                 slack=w.maxent_slack),
+                  "accept": lambda: None}[w.reward]()
         return FormulaRewards([[d.trace for d in c.demos] for c in commands], scorer,
                               early_factor=w.early_factor, size_decay=w.size_decay)
-    except ValueError as err:  # FormulaRewards checks the factors' ranges
+    except ValueError as err:  # the scorers and FormulaRewards check their ranges
         raise ConfigError(f"weak.{err}") from None
 
 
@@ -184,6 +211,22 @@ def describer_rank(prior: Prior, lam: float):
     of accepted formulas, ``log p`` from :func:`describer_prior`."""
     return lambda commands, formulas, rewards: (torch.tensor(rewards).log()
                                                 + lam * prior(commands, formulas))
+
+
+def mine_round(memory: PseudoGold, rewards: FormulaRewards, cfg: Config, rank=None
+               ) -> dict[str, float]:
+    """Offer every command's ``weak.mine`` smallest mined formulas (``ltl.mine``: first
+    satisfied at the end of each of its demonstrations) to the memory, rewarded; counts for
+    the logs."""
+    cs: list[int] = []
+    fs: list[Formula] = []
+    for c, traces in enumerate(rewards.traces):
+        for f in mine(traces, max_terms=cfg.weak.mine_terms, limit=cfg.weak.mine,
+                      max_size=cfg.model.max_len):
+            cs.append(c)
+            fs.append(f)
+    added = memory.update(cs, fs, rewards(cs, fs), rank) if fs else 0
+    return {"mined": float(len(fs)), "mine_added": float(added)}
 
 
 class _State:
@@ -251,16 +294,16 @@ def train(cfg: Config) -> dict:
         loss, memory = None, PseudoGold(w.memory, w.memory_keep or w.memory)
         iml_loss = SupervisedLoss(parser, cfg.loss.gen_coeff, max_len=cfg.model.max_len)
         params = parser_params
-    describer = rank = None
+    describer = rank = prior = None
     if w.describe > 0:
         describer = Describer(len(parser.formulas), len(parser.words))
         describe_loss, describe_params = DescriberLoss(describer), list(describer.parameters())
         prior = describer_prior(describer, parser.formulas, tokens, cfg.model.max_len)
         rank = describer_rank(prior, w.describe)
         params = params + describe_params
-        edit = functools.partial(neighbours, atoms=parser.formulas.atoms,
-                                 joins=[op for op in ("|", "&") if op in parser.formulas.index],
-                                 max_size=cfg.model.max_len)
+    edit = functools.partial(neighbours, atoms=parser.formulas.atoms,
+                             joins=[op for op in ("|", "&") if op in parser.formulas.index],
+                             max_size=cfg.model.max_len, wraps=list(w.wraps))
 
     def train_epoch(epoch: int, optim) -> dict[str, float]:
         s = schedule(cfg, epoch)
@@ -302,10 +345,14 @@ def train(cfg: Config) -> dict:
                 fit(describe_loss, describe_params)
                 memory.rescore(rank)
                 sums["describe_s"] = time.monotonic() - t0
-                if w.edits:
-                    t0 = time.monotonic()
-                    add(edit_round(memory, edit, rewards, prior, w.edits, rank), 1)
-                    sums["edit_s"] = time.monotonic() - t0
+            if w.mine and epoch == 0:  # before the first fit: the mined formulas
+                t0 = time.monotonic()
+                add(mine_round(memory, rewards, cfg, rank), 1)
+                sums["mine_s"] = time.monotonic() - t0
+            if w.edits:
+                t0 = time.monotonic()
+                add(edit_round(memory, edit, rewards, prior, w.edits, rank), 1)
+                sums["edit_s"] = time.monotonic() - t0
             t0 = time.monotonic()
             iml_loss.gen_coeff = s["gen_coeff"]
             fit(iml_loss, parser_params)
@@ -320,7 +367,8 @@ def train(cfg: Config) -> dict:
     try:
         return _fit(cfg, parser, train_epoch,
                     lambda: parser_val_metrics(parser, val, rewards=val_rewards),
-                    lambda m: (m["exec"], m["reward"]), state=state, params=params,
+                    lambda m: (m["exec"], m["reward"])[:: 1 if w.select == "exec" else -1],
+                    state=state, params=params,
                     show=None if planner is None else show_executions(parser, planner, val))
     finally:
         collector.shutdown()

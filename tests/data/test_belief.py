@@ -1,6 +1,6 @@
 """The window-limited expert: its maps agree with what was seen, its choices depend only on
-what was seen, it is the oracle when everything is in view, and its episodes end by the SPEC §2
-rule."""
+what was seen, it is the oracle when everything is in view, and its episodes end by the
+docs/spec.md §2.7 rule."""
 
 import random
 

@@ -179,7 +179,9 @@ def test_file_without_formulas_loads_and_replays_missing_traces(tmp_path):
         load_commands(path, require_formula=True)
     with pytest.raises(DatasetError, match=r"demos\[0\].trace: missing"):
         load_commands(path, replay_missing=False)
-    assert check_file(path)["with_formula"] == 0
+    assert check_file(write_lines(tmp_path, line, name="one.jsonl"))["with_formula"] == 0
+    with pytest.raises(DatasetError, match="weak.jsonl:2: line: repeats the command of line 1"):
+        check_file(path)  # loading may repeat a command; the checker refuses it
 
 
 def test_check_detects_tampered_traces_and_wrong_formulas(tmp_path):
@@ -208,3 +210,45 @@ def test_cli_reports_errors_as_one_line_with_exit_code_2(tmp_path, capsys):
     good = write_lines(tmp_path, GOOD, name="good.jsonl")
     assert main(["check", good]) == 0
     assert "good.jsonl: OK: 1 commands" in capsys.readouterr().out
+
+
+def _raw(tmp_path, name, data: bytes):
+    path = tmp_path / name
+    path.write_bytes(data)
+    return str(path)
+
+
+def test_check_gaps_are_one_error_line_each(tmp_path, capsys):
+    """Duplicate ids, repeated commands, duplicate JSON keys, a class that is not the formula's,
+    an empty file, binary or non-UTF-8 bytes: each one ``error: FILE:LINE: what``, exit 2."""
+    good = json.dumps(GOOD)
+    other = json.dumps(with_changes(sentence="take the apple eventually"))
+    no_id = json.dumps(with_changes(id=_DROP))
+    cases = {
+        "ids.jsonl": (f"{good}\n{other}\n".encode(), ":2: id: 'x-0' is also the id of line 1"),
+        "lines.jsonl": (f"{no_id}\n{no_id}\n".encode(), ":2: line: repeats the command of line 1"),
+        "keys.jsonl": (good.replace('"id": "x-0"', '"id": "x-0", "id": "x-1"').encode(),
+                       ":1: json: the key 'id' occurs twice in one object"),
+        "map-keys.jsonl": (good.replace('"apple": [1, 3]', '"apple": [1, 3], "apple": [0, 0]')
+                           .encode(), ":1: json: the key 'apple' occurs twice"),
+        "class.jsonl": (json.dumps(with_changes(**{"class": "safety"})).encode(),
+                        ":1: class: 'safety' but 'F apple' is a guarantee formula"),
+        "empty.jsonl": (b"\n\n", ":1: file: no command (the file is empty)"),
+        "binary.jsonl": (good.encode() + b"\n\x00\x01PK\x03\x04", ":2: text: binary data"),
+        "latin1.jsonl": (good.encode() + b"\n" + "caf\xe9".encode("latin-1"),
+                         ":2: text: not UTF-8 text (byte 4 of the line is 0xe9)"),
+    }
+    for name, (data, words) in cases.items():
+        path = _raw(tmp_path, name, data)
+        assert main(["check", path]) == 2, name
+        err = capsys.readouterr().err
+        assert err.startswith(f"error: {path}{words}") and err.count("\n") == 1, (name, err)
+    with pytest.raises(DatasetError, match="'x-0' is also the id of line 1"):
+        load_commands(tmp_path / "ids.jsonl")  # the loader refuses duplicate ids too
+
+
+def test_classes_outside_the_syntactic_shapes_are_not_judged(tmp_path):
+    """The open grammar's sequences (``F (a & F b)``) have no syntactic class: not checked."""
+    line = with_changes(formula="F (apple & F tree)", **{"class": "guarantee"})
+    [c] = load_commands(write_lines(tmp_path, line))
+    assert c.cls == "guarantee"

@@ -106,8 +106,8 @@ def check_solution(formula, m, sol: Solution):
 
 
 def test_oracle_matches_exhaustive_search_on_random_problems():
-    """Grammar formulas on random maps (SPEC §2 sampling): with horizon 4 the oracle and the
-    4-step exhaustive search agree on existence and length, for every problem."""
+    """Grammar formulas on random maps (docs/spec.md §2.5 sampling): with horizon 4 the oracle and
+    the 4-step exhaustive search agree on existence and length, for every problem."""
     rng = random.Random(7)
     formulas = [ground(parse(MACHINE_GRAMMAR.sample(rng).formula)) for _ in range(48)]
     required = torch.tensor([[a in f.atoms() for a in BASE_ATOMS] for f in formulas])

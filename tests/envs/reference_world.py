@@ -1,6 +1,6 @@
-"""A plain, one-world, pure-Python reading of the Craft rules (SPEC §2), for tests only.
+"""A plain, one-world, pure-Python reading of the Craft rules (docs/spec.md §2), for tests only.
 
-Written straight from the SPEC, independently of ``ltl_torchrl.envs.world``: dicts and loops,
+Written straight from docs/spec.md, independently of ``ltl_torchrl.envs.world``: dicts and loops,
 no tensors. The batched env must agree with it on every step.
 """
 

@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 import torch
 from reference_world import ReferenceWorld
@@ -219,11 +220,37 @@ def test_maps_and_tensors_round_trip():
         {"agent": (0, 0), "objects": {"apple": (0, 0)}},
         {"agent": (0, 0), "objects": {"apple": (1, 1), "pear": (1, 1)}},
         {"agent": (0, 0), "size": 9},
+        # coordinates are integers, never truncated or coerced
+        {"agent": (2.9, 3.9)},
+        {"agent": (True, 1)},
+        {"agent": ("2", "3")},
+        {"agent": "23"},
+        {"agent": (1, 2, 3)},
+        {"agent": (0, 0), "objects": {"apple": (1.0, 1)}},
+        {"agent": (0, 0), "objects": [("apple", (1, 1))]},
     ],
 )
 def test_invalid_maps_raise(kwargs):
     with pytest.raises(ValueError):
         Map(**kwargs)
+
+
+def test_map_cells_take_numpy_and_torch_integers():
+    m = Map(agent=(np.int64(2), torch.tensor(3)), objects={"apple": [np.int8(1), 3]})
+    assert m.agent == (2, 3) and m.objects == {"apple": (1, 3)}
+    assert all(type(v) is int for v in (*m.agent, *m.objects["apple"]))
+
+
+@pytest.mark.parametrize("data, words", [
+    ({"agent": [1, 1]}, "no 'facing'"),
+    ({"facing": "up", "objects": {}}, "no 'agent'"),
+    ([1, 1], "JSON object"),
+    ({"agent": [1.5, 1], "facing": "up"}, "pair of integers"),
+])
+def test_invalid_map_json_raises_value_error(data, words):
+    with pytest.raises(ValueError, match=words):
+        Map.from_json(data)
+    assert Map.from_json({"agent": [1, 1], "facing": "up"}).objects == {}  # objects: optional
 
 
 def test_collector_with_auto_resets():

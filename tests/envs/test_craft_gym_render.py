@@ -9,6 +9,7 @@ from gymnasium.utils.env_checker import check_env
 import ltl_torchrl.envs  # noqa: F401  (registers the id)
 from ltl_torchrl.envs import CraftEnv, Map, render_rgb, render_text
 from ltl_torchrl.envs.render import AGENT, COLOURS
+from ltl_torchrl.envs.world import HORIZON
 from ltl_torchrl.ltl.symbols import ACTIONS
 
 
@@ -29,6 +30,20 @@ def test_gym_episode_from_a_map_with_a_task():
     assert (r, term, trunc) == (0.0, False, False) and info["propositions"] == ["closer_apple"]
     _, r, term, trunc, _ = env.step(ACTIONS.index("use"))
     assert (r, term, trunc) == (1.0, True, False)
+
+
+def test_task_id_horizon_and_time_outs():
+    """``CraftTask-v0`` needs a formula; both ids stop at the horizon; a task still open at the
+    horizon is truncated (a time-out), not terminated."""
+    with pytest.raises(ValueError, match="needs formula="):
+        gymnasium.make("ltl_torchrl/CraftTask-v0")
+    env = gymnasium.make("ltl_torchrl/CraftTask-v0", formula="F apple")
+    check_env(env.unwrapped)
+    assert env.spec.max_episode_steps == gymnasium.spec("ltl_torchrl/Craft-v0").max_episode_steps
+    assert env.spec.max_episode_steps == HORIZON == 20
+    env.reset(options={"map": Map(agent=(0, 0), facing="up", objects={"apple": (6, 6)})})
+    steps = [env.step(ACTIONS.index("use"))[1:4] for _ in range(20)]
+    assert steps[:-1] == [(0.0, False, False)] * 19 and steps[-1] == (-1.0, False, True)
 
 
 def test_gym_plain_env_truncates():

@@ -1,4 +1,5 @@
-"""CraftTaskEnv: rewards and termination under a formula (SPEC §2), redraws, the DFA table."""
+"""CraftTaskEnv: rewards and termination under a formula (docs/spec.md §2.7), redraws, the DFA
+table."""
 
 import random
 
@@ -44,6 +45,9 @@ def test_failure_at_the_horizon():
     assert steps[:-1] == [(0.0, False, False)] * 19
     assert steps[-1] == (-1.0, True, True)  # terminated (task failed) and flagged a time-out
     assert play("F apple", m, ["use"] * 5, horizon=5)[-1] == (-1.0, True, True)
+    # proven impossible at the horizon: a failure, not a time-out
+    m = Map(agent=(3, 3), facing="down", objects={"tree": (2, 2), "apple": (6, 6)})
+    assert play("G tree & F apple", m, ["down"], horizon=1) == [(-1.0, True, False)]
 
 
 def test_sampled_starts_are_undecided_and_contain_the_named_objects():

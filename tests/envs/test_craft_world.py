@@ -1,5 +1,6 @@
-"""The Craft rules (SPEC §2): hand-written cases per rule, map sampling, and a lockstep check of
-the batched world against the pure-Python reference over thousands of random episodes."""
+"""The Craft rules (docs/spec.md §2): hand-written cases per rule, map sampling, and a lockstep
+check of the batched world against the pure-Python reference over thousands of random
+episodes."""
 
 import numpy as np
 import pytest

@@ -102,6 +102,18 @@ def test_input_errors_are_one_line_and_exit_2(checkpoint, tmp_path, capsys):
     assert f"{split}:1:" in msg and "demos" in msg
 
 
+@pytest.mark.parametrize("line, words", [
+    ("(" * 600 + "apple" + ")" * 600, "parentheses nested more than 128 deep"),
+    (" & ".join(["apple"] * 5000), "formula longer than 128 symbols"),
+])
+def test_huge_formula_lines_are_one_error_line(checkpoint, tmp_path, capsys, line, words):
+    """Lines past the parser's size limit (a RecursionError traceback before) are one line."""
+    formulas = write(tmp_path / "deep.txt", f"F apple\n{line}\n")
+    msg = _error(capsys, ["planner", "--checkpoint", str(checkpoint), "--formulas",
+                          str(formulas)])
+    assert f"{formulas}:2: cannot parse formula" in msg and words in msg and len(msg) < 400
+
+
 def test_foreign_or_mismatched_checkpoints_are_refused(checkpoint, tmp_path, capsys):
     formulas = write(tmp_path / "ok.txt", "F apple\n")
     foreign = tmp_path / "parser.pt"
@@ -112,6 +124,11 @@ def test_foreign_or_mismatched_checkpoints_are_refused(checkpoint, tmp_path, cap
     ckpt = torch.load(checkpoint, weights_only=True)
     ckpt["planner_config"]["rnn_hidden"] = 32
     mismatched = tmp_path / "mismatched.pt"
+    torch.save(ckpt, mismatched)  # edited under its old checksum: refused as corrupted
+    msg = _error(capsys, ["planner", "--checkpoint", str(mismatched), "--formulas",
+                          str(formulas)])
+    assert "is corrupted" in msg
+    del ckpt["sha256"]  # a file without a checksum (as before checksums) is read
     torch.save(ckpt, mismatched)
     msg = _error(capsys, ["planner", "--checkpoint", str(mismatched), "--formulas",
                           str(formulas)])

@@ -8,7 +8,7 @@ import importlib
 import pytest
 
 MODULES = ["", ".formula", ".parser", ".semantics", ".progression", ".diagrams", ".automaton",
-           ".equivalence", ".tokens", ".sampling", ".symbols", ".edits"]
+           ".equivalence", ".tokens", ".sampling", ".symbols", ".edits", ".simplify", ".mining"]
 
 
 @pytest.mark.parametrize("name", MODULES)

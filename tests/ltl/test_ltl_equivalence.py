@@ -12,6 +12,8 @@ from ltl_strategies import brute_force_difference, formulas
 from ltl_torchrl.ltl import (
     FULL,
     TRUE,
+    Atom,
+    EquivalenceLimitError,
     F,
     Formula,
     G,
@@ -21,6 +23,7 @@ from ltl_torchrl.ltl import (
     X,
     accepts,
     distinguishing_trace,
+    equivalence,
     equivalent,
     ground,
     normalize,
@@ -134,3 +137,35 @@ def test_rewrites_are_proved_equivalent(f, rng):
     g = _rewrite(f, rng)
     assert equivalent(f, g), (str(f), str(g), distinguishing_trace(f, g))
     assert equivalent(f, normalize(f))
+
+
+# ---- reorderings and the search bound --------------------------------------------------
+
+
+def _conj(fs):
+    out = fs[0]
+    for f in fs[1:]:
+        out = out & f
+    return out
+
+
+def test_reorderings_compare_without_a_product(monkeypatch):
+    """``&``/``|`` reorderings (12 ``G F`` terms: minutes before) need no product at all."""
+    monkeypatch.setattr(equivalence, "MAX_PRODUCT_TRANSITIONS", 0)
+    gf = [G(F(Atom(f"q{i}"))) for i in range(12)]
+    assert equivalent(_conj(gf), _conj(gf[::-1]))
+    fs = [F(Atom(f"q{i}")) for i in range(12)]
+    nested = fs[0] & (fs[1] | fs[2] | fs[2]) & _conj(fs[3:])
+    assert equivalent(nested, _conj(fs[3:][::-1]) & ((fs[2] | fs[1]) & fs[0]))
+    with pytest.raises(EquivalenceLimitError):  # anything else needs the product
+        equivalent(P("F q0"), P("F F q0"))
+
+
+def test_the_product_search_is_bounded(monkeypatch):
+    monkeypatch.setattr(equivalence, "MAX_PRODUCT_TRANSITIONS", 1000)
+    gf = [G(F(Atom(f"r{i}"))) for i in range(8)]
+    fg = gf[:-1] + [F(G(Atom("r7")))]  # equivalent (both: r7 at the last step), not a reorder
+    with pytest.raises(EquivalenceLimitError, match="within 1000 product transitions"):
+        equivalent(_conj(gf), _conj(fg))
+    assert issubclass(EquivalenceLimitError, ValueError)  # the CLIs' one-line errors
+    assert equivalent(P("F r0"), P("F F r0"))  # small pairs stay well inside

@@ -72,6 +72,21 @@ def test_empty_trace_is_rejected():
         DFA(P("G a")).accepts([])
 
 
+@pytest.mark.parametrize("trace, words", [
+    (["pineapple"], "trace step 0 is 'pineapple'"),  # no substring test
+    ("apple", "not the str 'apple'"),  # no per-character steps
+    ([{"pear"}, None], "trace step 1 is None"),
+    ([{1}], "a step is a set of proposition names"),
+])
+def test_steps_must_be_collections_of_names(trace, words):
+    f = P("F apple")
+    with pytest.raises(TypeError, match=words):
+        accepts(f, trace)
+    with pytest.raises(TypeError, match="not the str" if isinstance(trace, str) else "a step is"):
+        accepts_cached(f, trace)
+    assert accepts(f, [("pear",), ["apple"]]) and accepts_cached(f, [("pear",), ["apple"]])
+
+
 def test_ground_replaces_base_atoms_only():
     f = parse("G (apple | tree) & F (flag & closer_pear)")
     assert str(ground(f)) == (

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import gc
 import pickle
+import re
 import weakref
 
 import pytest
@@ -16,6 +17,7 @@ from ltl_torchrl.ltl import (
     BASE_ATOMS,
     FALSE,
     FULL,
+    MAX_FORMULA_SIZE,
     PAPER,
     PROPOSITIONS,
     TRUE,
@@ -253,3 +255,37 @@ def test_parse_either_succeeds_consistently_or_raises_syntax_error(text):
         assert 0 <= e.position <= len(text)
     else:
         assert P(str(f)) is f
+
+
+# ---- size limit ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("text, words", [
+    ("(" * 600 + "a" + ")" * 600, "parentheses nested more than 128 deep at column 129"),
+    ("(" * 494 + "a" + ")" * 494, "parentheses nested more than 128 deep"),
+    ("G " * 700 + "a", "longer than 128 symbols"),
+    ("a U " * 700 + "a", "longer than 128 symbols"),
+    (" & ".join(["a"] * 5000), "longer than 128 symbols (the symbol at column 257"),
+])
+def test_long_or_deep_formulas_are_one_syntax_error(text, words):
+    """Past MAX_FORMULA_SIZE, parse gives one short LTLSyntaxError, never a RecursionError."""
+    with pytest.raises(LTLSyntaxError, match=re.escape(words)) as info:
+        P(text)
+    assert "\n" not in str(info.value)  # the long text is not echoed
+
+
+def test_formulas_at_the_size_limit_work_everywhere():
+    """The deepest formulas the limit lets through print, ground, evaluate and round-trip."""
+    from ltl_torchrl.ltl import accepts, accepts_cached, ground
+
+    assert MAX_FORMULA_SIZE == 128
+    half = (MAX_FORMULA_SIZE - 1) // 2
+    for text in ("G " * (MAX_FORMULA_SIZE - 1) + "apple", " & ".join(["apple"] * (half + 1)),
+                 " U ".join(["apple"] * (half + 1)), "(" * MAX_FORMULA_SIZE + "apple"
+                 + ")" * MAX_FORMULA_SIZE):
+        f = parse(text)
+        g = ground(f)
+        assert parse(str(f)) is f and from_rpn(f.rpn()) is f and str(g).count("closer_apple")
+        assert accepts(g, [{"apple"}]) == accepts_cached(g, [{"apple"}])
+    with pytest.raises(LTLSyntaxError, match="longer than 128 symbols"):
+        from_rpn(["apple"] * 5000 + ["&"] * 4999)

@@ -1,10 +1,12 @@
 """Logged scalars and rendered executions land in the CSV files and in an offline wandb run
 directory, where a user finds them."""
 
+import sys
+
+import numpy as np
 import pytest
 import torch
 from PIL import Image
-from torchrl.record.loggers import WandbLogger
 
 from ltl_torchrl.data import generate, write_commands
 from ltl_torchrl.envs import Map
@@ -41,7 +43,10 @@ def test_csv_video_is_a_file_holding_the_frames(tmp_path):
     assert torch.equal(torch.load(path, weights_only=True), FRAMES[None])
 
 
-def test_offline_wandb_run_holds_the_video_as_a_gif(tmp_path):
+def test_offline_wandb_run_holds_the_video_as_a_gif_without_a_video_library(tmp_path,
+                                                                           monkeypatch):
+    for module in ("moviepy", "imageio"):  # Pillow encodes it: neither may be needed
+        monkeypatch.setitem(sys.modules, module, None)
     loggers = make_loggers(LoggerConfig(wandb=True), tmp_path, "exp")
     loggers.log_video("val/exec/0", FRAMES, step=1)
     loggers.close()
@@ -49,22 +54,13 @@ def test_offline_wandb_run_holds_the_video_as_a_gif(tmp_path):
     assert len(gifs) == 1
     with Image.open(gifs[0]) as gif:
         assert gif.n_frames == 4 and gif.size == (10, 12)
+        for t in range(4):  # every frame exactly, at VIDEO_FPS
+            gif.seek(t)
+            assert gif.info["duration"] == 1000 // loggers_module.VIDEO_FPS
+            assert (np.asarray(gif.convert("RGB")) == FRAMES[t].permute(1, 2, 0).numpy()).all()
 
 
-def test_wandb_without_a_video_encoder_logs_the_frames_as_one_image(tmp_path, monkeypatch):
-    monkeypatch.setitem(loggers_module._VIDEO_ENCODER, WandbLogger, "no_such_video_encoder")
-    loggers = make_loggers(LoggerConfig(wandb=True), tmp_path, "exp")
-    loggers.log_video("val/exec/0", FRAMES, step=1)
-    loggers.close()
-    run = next((tmp_path / "wandb").glob("offline-run-*"))
-    assert not (run / "files" / "media" / "videos").exists()
-    pngs = list(run.glob("files/media/images/val/exec/0_*.png"))
-    assert len(pngs) == 1
-    with Image.open(pngs[0]) as png:  # 4 frames in one row of 7 cells
-        assert png.size == (7 * 10, 12)
-
-
-def test_tensorboard_gets_the_frames_as_an_image_without_moviepy_editor(tmp_path):
+def test_tensorboard_gets_the_frames_as_an_image(tmp_path):
     pytest.importorskip("tensorboard")
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 

@@ -36,7 +36,7 @@ def data_dir(tmp_path_factory):
 def cfg(data_dir, out, **over):
     base = {
         "method": "supervised", "data": {"dir": str(data_dir)}, "model": TINY,
-        "optim": {"epochs": 20, "batch_size": 4, "lr": 1e-2},
+        "optim": {"epochs": 30, "batch_size": 4, "lr": 1e-2},
         "loss": {"gen_coeff": 0.1},
         "run": {"root": str(out), "name": "sup", "export": str(out / "parser.pt")},
         "logger": {"wandb": False},
@@ -66,9 +66,9 @@ def test_tiny_supervised_run_reaches_the_set_accuracy(trained):
 
 def test_rerun_resumes_from_the_last_epoch(trained, data_dir, capsys):
     out, first = trained
-    again = run_stage("parser", cfg(data_dir, out, optim={"epochs": 21}))
+    again = run_stage("parser", cfg(data_dir, out, optim={"epochs": 31}))
     assert "resumed" in capsys.readouterr().out
-    assert [h["epoch"] for h in again["history"]] == list(range(1, 22))
+    assert [h["epoch"] for h in again["history"]] == list(range(1, 32))
     with pytest.raises(ConfigError, match="another model"):
         run_stage("parser", cfg(data_dir, out, model={"dec_hidden": 48}))
 
@@ -126,9 +126,10 @@ def test_parse_cli_handles_garbage(trained, capsys, monkeypatch):
     out, _ = trained
     ckpt = str(out / "parser.pt")
     assert parse_main(["--checkpoint", ckpt, "eventually", "take", "the", "apple"]) == 0
-    formula, pretty = capsys.readouterr().out.strip().split("\n")
+    formula, pretty, header, *nbest = capsys.readouterr().out.strip().split("\n")
     assert parse(pretty) is parse(formula)  # the pretty form names the same formula
     assert any(sym in pretty for sym in "□◇")
+    assert header.startswith("n-best") and nbest[0].split(None, 1)[1] == formula
     lines = ["", "!!!", "blorf zarg", "the " * 500, "eventually take the apple"]
     monkeypatch.setattr("sys.stdin", io.StringIO("\n".join(lines) + "\n"))
     assert parse_main(["--checkpoint", ckpt]) == 0
@@ -166,3 +167,82 @@ def test_parser_yaml_matches_the_schema_and_unknown_methods_fail(data_dir, tmp_p
     assert conf.method == "supervised" and conf.run.export.endswith("parser-supervised.pt")
     with pytest.raises(ConfigError, match="not available"):
         run_stage("parser", cfg(data_dir, tmp_path, method="maml"))
+
+
+@pytest.mark.parametrize("run, message", [
+    ({"export": "checkpoints/parser-supervised.pt"}, "released file"),
+    ({"max_minutes": 0}, "run.max_minutes must be > 0"),
+    ({"max_minutes": -5}, "run.max_minutes must be > 0"),
+])
+def test_training_never_replaces_a_released_file_by_default(data_dir, tmp_path, run, message):
+    import hashlib
+
+    from ltl_torchrl.trainer.common import REPO_ROOT
+
+    released = REPO_ROOT / "checkpoints" / "parser-supervised.pt"
+    before = hashlib.sha256(released.read_bytes()).hexdigest()
+    with pytest.raises(ConfigError, match=message):
+        run_stage("parser", cfg(data_dir, tmp_path, run=run))
+    assert hashlib.sha256(released.read_bytes()).hexdigest() == before
+    assert not (tmp_path / "sup").exists()  # refused before the run directory is made
+
+
+def test_a_killed_run_resumes_to_the_uninterrupted_result(data_dir, tmp_path):
+    """A real training process is killed after its second epoch's checkpoint; the same command
+    run again resumes and exports the same weights, bit for bit, as a run never stopped."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import torch
+
+    from ltl_torchrl.trainer.common import REPO_ROOT
+
+    def command(name):
+        over = [f"data.dir={data_dir}", f"run.root={tmp_path}", f"run.name={name}",
+                f"run.export={tmp_path / name}.pt", "optim.epochs=5", "optim.batch_size=4",
+                "logger.wandb=false", "model.glove=false", "model.emb_dim=16",
+                "model.enc_hidden=32", "model.dec_hidden=64", "model.attn_dim=32"]
+        return [sys.executable, "-m", "ltl_torchrl.trainer", "--config-name", "parser", *over]
+
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    subprocess.run(command("straight"), check=True, capture_output=True, env=env, cwd=REPO_ROOT)
+    proc = subprocess.Popen(command("killed"), env=env, cwd=REPO_ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    last = tmp_path / "killed" / "checkpoint.pt"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            if torch.load(last, weights_only=False)["epoch"] >= 2:
+                break
+        except (FileNotFoundError, EOFError, RuntimeError, KeyError):
+            pass
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run ended before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    subprocess.run(command("killed"), check=True, capture_output=True, env=env, cwd=REPO_ROOT)
+    a = torch.load(tmp_path / "straight.pt", weights_only=True)["state_dict"]
+    b = torch.load(tmp_path / "killed.pt", weights_only=True)["state_dict"]
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+@pytest.mark.parametrize("over, message", [
+    ({"optim": {"epochs": -1}}, "optim.epochs must be >= 1"),
+    ({"optim": {"batch_size": 0}}, "optim.batch_size must be >= 1"),
+    ({"threads": 0}, "threads must be >= 1"),
+])
+def test_settings_that_train_nothing_are_refused(data_dir, tmp_path, over, message):
+    with pytest.raises(ConfigError, match=message):
+        run_stage("parser", cfg(data_dir, tmp_path, **over))
+
+
+def test_an_empty_validation_split_is_refused(data_dir, tmp_path):
+    d = tmp_path / "data"
+    d.mkdir()
+    (d / "train.jsonl").write_text((data_dir / "train.jsonl").read_text())
+    (d / "val.jsonl").write_text("")
+    with pytest.raises(ConfigError, match="val.jsonl has no commands"):
+        run_stage("parser", cfg(d, tmp_path))

@@ -50,6 +50,7 @@ def cfg(data_dir, out, name, **over):
     ("iml", {"early_factor": 0.0, "size_decay": 0.97}),  # the reward's factors
     ("iml", {"describe": 1.0, "memory_keep": 8}),  # the memory ranked by the describer
     ("iml", {"describe": 1.0, "memory_keep": 8, "edits": 2}),  # ... and searched around
+    ("iml", {"reward": "rational", "early_factor": 0.01, "mine": 8}),  # the release's recipe
 ])
 def test_tiny_weak_run_raises_validation_exec(data_dir, tmp_path, method, weak):
     result = run_stage("parser", cfg(data_dir, tmp_path, method, method=method, weak=weak))
@@ -64,9 +65,53 @@ def test_tiny_weak_run_raises_validation_exec(data_dir, tmp_path, method, weak):
         assert nll[-1] < nll[0], nll
         state = torch.load(tmp_path / method / "checkpoint.pt", weights_only=False)["state"]
         assert state["describer"] and state["memory"]["keep"] == weak["memory_keep"]
+    if weak.get("mine"):  # the mined formulas seeded the memory before the first fit
+        first = result["history"][0]
+        assert first["train/mined"] > 0 and first["train/mine_added"] > 0, first
     if weak.get("edits"):  # the local search found accepted neighbours the memory kept
         added = [h["train/edit_added"] for h in result["history"]]
         assert sum(added) > 0 and all("train/edit_s" in h for h in result["history"]), added
+
+
+@pytest.fixture(scope="module")
+def pairs_dir(tmp_path_factory):
+    """Commands whose formula names two objects, train = val: there the planner's reward
+    prefers formulas that stop at the first object (``a | b``), the rational one does not."""
+    d = tmp_path_factory.mktemp("pairs")
+    ds = generate(num_commands=120, demos=2, seed=3)
+    commands = sorted((c for split in ds.splits.values() for c in split
+                       if len(c.parsed.atoms()) == 2 and c.parsed.size <= 7),
+                      key=lambda c: (c.parsed.size, c.id))[:N]
+    for split in ("train", "val", "test"):
+        write_commands(d / f"{split}.jsonl", commands)
+    return d
+
+
+def test_rational_reward_learns_more_meaning_than_the_planner_reward(pairs_dir, tmp_path):
+    """The same IML run with either reward: the rational one ranks the truth first (ties
+    included) for more commands of its memory, and its parser is at least as exact."""
+    import math
+
+    from ltl_torchrl.data import load_commands
+    from ltl_torchrl.ltl import equivalent, parse
+
+    truth = [c.parsed for c in load_commands(pairs_dir / "train.jsonl")]
+    weak = {"early_factor": 0.01, "mine": 8, "select": "reward"}
+    meant, exact = {}, {}
+    for reward in ("planner", "rational"):
+        result = run_stage("parser", cfg(pairs_dir, tmp_path, reward, optim={"epochs": 6},
+                                         weak={**weak, "reward": reward}))
+        exact[reward] = max(h["val/exact"] for h in result["history"])
+        memory = torch.load(tmp_path / reward / "checkpoint.pt",
+                            weights_only=False)["state"]["memory"]["memory"]
+        top = 0
+        for c, items in memory.items():
+            high = max(e[-1] for e in items)
+            top += any(equivalent(parse(e[0]), truth[int(c)]) for e in items
+                       if math.isclose(e[-1], high, rel_tol=1e-6))
+        meant[reward] = top / len(truth)
+    assert meant["rational"] >= meant["planner"] + 0.25, meant
+    assert exact["rational"] >= exact["planner"], exact
 
 
 def _strip(src, dst):
@@ -127,8 +172,14 @@ def test_rerun_resumes_with_the_memory(data_dir, tmp_path, capsys):
     (dict(weak={"describe": -1.0}), "weak.describe"),
     (dict(method="reinforce", weak={"describe": 1.0}), "needs method=iml"),
     (dict(weak={"memory": 4, "memory_keep": 2}), "weak.memory_keep"),
-    (dict(weak={"edits": 2}), "needs weak.describe > 0"),
+    (dict(method="reinforce", weak={"edits": 2}), "needs method=iml"),
+    (dict(weak={"edits": 2, "wraps": ["H"]}), "weak.wraps"),
     (dict(weak={"edits": -1, "describe": 1.0}), "weak.edits must be"),
+    (dict(weak={"reward": "rational", "demo_epsilon": 0.0}), "weak.demo_epsilon"),
+    (dict(weak={"reward": "maxent", "maxent_slack": -1}), "weak.maxent_slack"),
+    (dict(weak={"select": "exact"}), "weak.select"),
+    (dict(weak={"mine": -1}), "weak.mine"),
+    (dict(method="reinforce", weak={"mine": 4}), "needs method=iml"),
 ])
 def test_bad_weak_settings_fail_before_training(data_dir, tmp_path, over, message):
     with pytest.raises(ConfigError, match=message):
@@ -149,6 +200,22 @@ def test_schedules_and_run_names():
     assert [x["gen_coeff"] for x in s[:5]] == pytest.approx([0.125, 0.25, 0.375, 0.5, 0.5])
     assert [run_tag("iml", True), run_tag("reinforce", "false"), run_tag("supervised", True)] \
         == ["iml-gen", "rl", "supervised"]
+
+
+def test_the_release_recipe_composes_and_exports_into_runs():
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from ltl_torchrl.trainer.common import CONFIG_DIR, validate
+    from ltl_torchrl.trainer.parser import Config
+
+    with initialize_config_dir(str(CONFIG_DIR), version_base=None):
+        raw = OmegaConf.to_container(compose("parser_weak_rational"), resolve=True)
+    raw.pop("stage")
+    c = validate(raw, Config, "parser")
+    assert (c.method, c.weak.reward, c.weak.mine, c.weak.select) == ("iml", "rational", 16,
+                                                                      "reward")
+    assert c.run.export == "runs/parser-weak/parser.pt" and c.run.max_minutes <= 11
 
 
 @pytest.mark.parametrize("overrides, name", [

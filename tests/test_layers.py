@@ -1,0 +1,132 @@
+"""The package's layers import only the layers below them.
+
+Bottom to top: ``runtime`` (checkpoint files, run directories; no other ``ltl_torchrl``
+module), ``ltl``, ``envs``, ``data``, ``models``, ``losses``, ``eval``, ``collectors``,
+``trainer``, then the top: ``api``, ``parse`` and the package's own ``__init__`` /
+``__main__``. Every module of the package is parsed with :mod:`ast`; every import of an
+``ltl_torchrl`` module (absolute or relative, at module level or inside a function) is mapped
+to its layer, and one of a layer above the importer's is a violation.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PACKAGE = "ltl_torchrl"
+PACKAGE_DIR = Path(__file__).resolve().parents[1] / PACKAGE
+LAYERS = ("runtime", "ltl", "envs", "data", "models", "losses", "eval", "collectors", "trainer",
+          "top")
+RANK = {name: i for i, name in enumerate(LAYERS)}
+TOP = {"api", "parse", "__init__", "__main__"}
+
+#: Known violations, ``(importing module, imported module): reason``. Each entry must still be
+#: a violation (a stale one fails :func:`test_allow_list_is_current`); anything else fails
+#: :func:`test_no_module_imports_a_layer_above_its_own`. Empty: the last ones (models/parser.py,
+#: models/planner.py and eval/parser.py importing trainer.checkpoint; eval/stage.py and
+#: eval/report.py importing trainer.common; eval/planner.py importing trainer.planner_utils)
+#: were fixed by moving what they need into ltl_torchrl/runtime.py and
+#: ltl_torchrl/models/planner_episodes.py.
+ALLOWED: dict[tuple[str, str], str] = {}
+
+
+def module_name(path: Path) -> str:
+    """``ltl_torchrl/eval/stage.py`` -> ``ltl_torchrl.eval.stage`` (a package: its name)."""
+    parts = path.relative_to(PACKAGE_DIR.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def layer_of(module: str) -> str:
+    """The layer of an ``ltl_torchrl`` module name (``ltl_torchrl`` itself is the top)."""
+    parts = module.split(".")
+    assert parts[0] == PACKAGE, module
+    if len(parts) == 1 or parts[1] in TOP:
+        return "top"
+    if parts[1] not in RANK:
+        raise KeyError(f"{module}: no layer for {parts[1]!r}; add it to tests/test_layers.py")
+    return parts[1]
+
+
+def imported_modules(source: str, module: str, is_package: bool) -> list[tuple[int, str]]:
+    """``(line, module name)`` of every ``ltl_torchrl`` import in ``source`` (of ``module``),
+    relative ones resolved; ``from ltl_torchrl import x`` names ``ltl_torchrl.x`` when ``x`` is
+    a subpackage or module, else the package itself."""
+    package = module.split(".") if is_package else module.split(".")[:-1]
+    found: list[tuple[int, str]] = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, a.name) for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[:len(package) - (node.level - 1)]
+                target = ".".join(base + (node.module.split(".") if node.module else []))
+            else:
+                target = node.module or ""
+            for alias in node.names:
+                sub = f"{target}.{alias.name}"
+                is_module = (PACKAGE_DIR.parent / Path(*sub.split("."))).is_dir() or \
+                    (PACKAGE_DIR.parent / Path(*sub.split("."))).with_suffix(".py").is_file()
+                found.append((node.lineno, sub if is_module else target))
+    return [(line, name) for line, name in dict.fromkeys(found)  # once per statement
+            if name == PACKAGE or name.startswith(PACKAGE + ".")]
+
+
+def violations() -> list[tuple[str, int, str, str]]:
+    """``(importer, line, imported, "importer layer -> imported layer")`` of every upward
+    import in the package."""
+    out = []
+    for path in sorted(PACKAGE_DIR.rglob("*.py")):
+        module = module_name(path)
+        own = layer_of(module)
+        for line, name in imported_modules(path.read_text(encoding="utf-8"), module,
+                                           path.name == "__init__.py"):
+            if RANK[layer_of(name)] > RANK[own]:
+                out.append((module, line, name, f"{own} -> {layer_of(name)}"))
+    return out
+
+
+def test_every_module_has_a_layer():
+    for path in PACKAGE_DIR.rglob("*.py"):
+        layer_of(module_name(path))
+
+
+def test_no_module_imports_a_layer_above_its_own():
+    new = [f"{m}:{line} imports {name} ({how})" for m, line, name, how in violations()
+           if (m, name) not in ALLOWED]
+    assert not new, "imports of a higher layer:\n" + "\n".join(new)
+
+
+def test_allow_list_is_current():
+    current = {(m, name) for m, _, name, _ in violations()}
+    assert not set(ALLOWED) - current, "no longer violations: remove them from ALLOWED"
+
+
+def test_runtime_imports_no_other_layer():
+    path = PACKAGE_DIR / "runtime.py"
+    assert imported_modules(path.read_text(encoding="utf-8"), f"{PACKAGE}.runtime", False) == []
+
+
+@pytest.mark.parametrize("source, module, expected", [
+    ("from ltl_torchrl.trainer.checkpoint import x", "ltl_torchrl.models.parser",
+     ["ltl_torchrl.trainer.checkpoint"]),
+    ("def f():\n    from ..trainer import common\n", "ltl_torchrl.eval.stage",
+     ["ltl_torchrl.trainer.common"]),
+    ("from . import planner", "ltl_torchrl.models", ["ltl_torchrl.models.planner"]),
+    ("from .planner import load_planner", "ltl_torchrl.models", ["ltl_torchrl.models.planner"]),
+    ("import ltl_torchrl.runtime as rt\nimport torch", "ltl_torchrl.ltl.formula",
+     ["ltl_torchrl.runtime"]),
+    ("from ltl_torchrl import Parser, trainer", "ltl_torchrl.envs.craft",
+     ["ltl_torchrl", "ltl_torchrl.trainer"]),
+])
+def test_imports_are_resolved(source, module, expected):
+    is_package = (PACKAGE_DIR.parent / Path(*module.split("."))).is_dir()
+    assert [name for _, name in imported_modules(source, module, is_package)] == expected
+
+
+def test_an_upward_import_is_caught():
+    """The check itself: a lower layer's function-level import of the trainer is upward."""
+    [(_, name)] = imported_modules("def f():\n    from ..trainer.common import setup\n",
+                                   "ltl_torchrl.models.planner", False)
+    assert RANK[layer_of(name)] > RANK[layer_of("ltl_torchrl.models.planner")]
