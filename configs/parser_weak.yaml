@@ -1,4 +1,4 @@
-# Weak supervision (SPEC §5): python -m ltl_torchrl.trainer --config-name parser_weak
+# Weak supervision (docs/spec.md §5): python -m ltl_torchrl.trainer --config-name parser_weak
 #   method=iml|reinforce  model.generator=true|false  [data.dir=data/open] [key=value ...]
 # Trains from (command, demonstrations) pairs and the committed planner only: the training
 # file's `formula` field is never read. Everything not set here comes from parser.yaml
@@ -25,14 +25,14 @@ loss:
 
 weak:                       # ltl_torchrl/trainer/parser.py:WeakConfig
   planner: checkpoints/planner-wide.pt  # the reward's planner of the committed weak parsers
-                            #   (released sessions 10-15; checkpoints/planner.pt executes, Plan)
+                            #   (the paper-reward rows; checkpoints/planner.pt executes, Plan)
   reward: planner           # the demonstrator model of R(z, E): planner (the paper's) |
                             #   rational | maxent (exact, data/demonstrators.py) | accept
   demo_epsilon: 0.01        # rational / maxent: weight of off-model behaviour
   maxent_slack: 2           # maxent: steps beyond each demo's length in the episode count
   select: exec              # exported epoch: best validation exec (ties: reward) | reward
   early_factor: 1.0         # R * this when z accepts a demo before its last step (an
-                            #   episode under z would stop there, SPEC §2); 1: SPEC §5
+                            #   episode under z would stop there, docs/spec.md §2); 1: docs/spec.md §5
   size_decay: 1.0           # R(z, E) * size_decay ** (tokens of z): simplicity prior (1: off)
   samples: 16               # K formulas per command per batch (paper IML: 128)
   commands: 64              # B commands per collector batch

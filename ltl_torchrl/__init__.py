@@ -16,6 +16,25 @@ if TYPE_CHECKING:
     from ltl_torchrl.api import Execution, Parser, ParseResult, Planner, random_map
 
 __all__ = ["Execution", "ParseResult", "Parser", "Planner", "random_map"]
+GYM_IDS = {"ltl_torchrl/Craft-v0": "ltl_torchrl.envs.gym:CraftGymEnv",
+           "ltl_torchrl/CraftTask-v0": "ltl_torchrl.envs.gym:make_task_env"}
+EPISODE_STEPS = 20  # the world's horizon (envs.world.HORIZON; the Gymnasium test checks it)
+
+
+def _register_gymnasium() -> None:
+    """Register :data:`GYM_IDS` by name, so ``gymnasium.make("ltl_torchrl/Craft-v0")`` works
+    after ``import ltl_torchrl`` while nothing heavier than Gymnasium is imported."""
+    try:
+        import gymnasium
+    except ImportError:  # pragma: no cover - gymnasium is a dependency
+        return
+    for env_id, entry_point in GYM_IDS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point=entry_point,
+                               max_episode_steps=EPISODE_STEPS)
+
+
+_register_gymnasium()
 
 
 def __getattr__(name: str) -> Any:

@@ -179,7 +179,10 @@ def plot_curves(runs: Path, split: str, out_dir: Path) -> list[tuple[str, Path]]
     pngs = []
     for tag in WEAK:
         run = runs / f"parser-{tag}{suffix(split)}"
-        if not run.is_dir():
+        if not run.is_dir():  # keep the curve drawn when the run was here, if there is one
+            kept = out_dir / f"results_curve_{run.name}.png"
+            if kept.is_file():
+                pngs.append((run.name, kept))
             continue
         png = plot_scalars(run, out_dir / f"results_curve_{run.name}.png",
                            ("val/exec", "val/exact"), ("train/reward",),

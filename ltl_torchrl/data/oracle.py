@@ -26,7 +26,7 @@ in torch over many problems at once and stepped with the world's own
   duplicates merged into it, so a solved problem knows every action that begins a shortest
   solution, not only the one read back.
 
-A trace is the propositions observed at steps ``0..T`` (step 0 is the start state, SPEC §1).
+A trace is the propositions observed at steps ``0..T`` (step 0 is the start state, docs/spec.md §1).
 Formulas are given *grounded* (``ltl.ground``); the oracle checks exactly what it is given.
 
 Examples:
@@ -302,7 +302,7 @@ def solve_batch(
         layouts: a list of :class:`~ltl_torchrl.envs.maps.Map`, or the tensors
             ``(grid [n,7,7], agent [n,2], facing [n])`` of ``world.sample_layout``.
         generator: source of the tie-breaking randomness (``None``: torch's global one).
-        horizon: longest sequence searched (SPEC §2: 20).
+        horizon: longest sequence searched (docs/spec.md §2: 20).
         max_problems: problems searched together (bounds memory). The lengths found do not
             depend on it; which of several equally short sequences is returned may.
         stats: if given, counters ``expanded`` (rows stepped), ``states`` (distinct product

@@ -7,13 +7,10 @@
   ``ltl_torchrl/CraftTask-v0``.
 """
 
-from ltl_torchrl.envs import gym as _gym
 from ltl_torchrl.envs.craft import CraftEnv
 from ltl_torchrl.envs.gym import CraftGymEnv
 from ltl_torchrl.envs.maps import Map
 from ltl_torchrl.envs.render import render_rgb, render_text
 from ltl_torchrl.envs.task import CraftTaskEnv
-
-_gym.register()  # the Gymnasium ids ltl_torchrl/Craft-v0 and ltl_torchrl/CraftTask-v0
 
 __all__ = ["CraftEnv", "CraftGymEnv", "CraftTaskEnv", "Map", "render_rgb", "render_text"]

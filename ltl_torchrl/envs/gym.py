@@ -8,7 +8,7 @@ horizon (20; with ``horizon=H`` pass ``max_episode_steps=H`` too).
 
 Examples:
     >>> import gymnasium
-    >>> import ltl_torchrl.envs  # registers the id
+    >>> import ltl_torchrl  # registers the ids
     >>> env = gymnasium.make("ltl_torchrl/Craft-v0")
     >>> obs, info = env.reset(seed=0)
     >>> sorted(obs)
@@ -145,13 +145,3 @@ def make_task_env(formula: Formula | str | None = None, render_mode: str | None 
     if formula is None:
         raise ValueError(f"{TASK_ENV_ID} needs formula=... (a Formula or its text)")
     return CraftGymEnv(formula, render_mode, **kwargs)
-
-
-def register() -> None:
-    """Register ``ltl_torchrl/Craft-v0`` and ``ltl_torchrl/CraftTask-v0`` with Gymnasium, each
-    with ``max_episode_steps`` = the horizon (idempotent; ``import ltl_torchrl.envs`` calls
-    it)."""
-    entry_points = {ENV_ID: f"{__name__}:CraftGymEnv", TASK_ENV_ID: f"{__name__}:make_task_env"}
-    for env_id, entry_point in entry_points.items():
-        if env_id not in gymnasium.registry:
-            gymnasium.register(id=env_id, entry_point=entry_point, max_episode_steps=W.HORIZON)

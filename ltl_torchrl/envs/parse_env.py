@@ -2,7 +2,7 @@
 
 Design choice — one step, the whole post-order token sequence is the action:
 
-- The reward ``R(z, E)`` (SPEC §5) is defined only for a complete formula, so a token-level
+- The reward ``R(z, E)`` (docs/spec.md §5) is defined only for a complete formula, so a token-level
   env would return ``L - 1`` zero rewards and one real one; nothing is gained by bootstrapping
   over a prefix, and an env step per token would run Python parsing once per token.
 - A policy whose distribution samples a sequence autoregressively and teacher-forces in
@@ -35,14 +35,15 @@ Scorer = Callable[[Sequence[int], Sequence[Formula]], "Sequence[float] | torch.T
 
 
 def accepts_all(formula: Formula, traces: Sequence[Trace]) -> bool:
-    """Whether the grounding of ``formula`` accepts every demonstration trace (SPEC §6 Exec)."""
+    """Whether the grounding of ``formula`` accepts every demonstration trace (Exec,
+    docs/spec.md §6)."""
     g = ground(formula)
     return all(accepts(g, trace) for trace in traces)
 
 
 def accepts_early(formula: Formula, traces: Sequence[Trace]) -> bool:
     """Whether the grounding of ``formula`` accepts a proper prefix of some trace: an episode
-    under it would have ended there (SPEC §2), before the demonstration did.
+    under it would have ended there (docs/spec.md §2), before the demonstration did.
 
     >>> from ltl_torchrl.ltl import parse
     >>> trace = [set(), {"tree", "closer_tree"}, {"tree"}]
@@ -61,7 +62,7 @@ class FormulaRewards:
     circuit). Otherwise ``R = scorer(commands, formulas)``, called once per batch with the
     accepted pairs not seen before (the planner-based likelihood: mean over demos of mean over
     steps of ``p(y_j | z, y_<j, e)``, see ``models.reward.PlannerScorer``); with
-    ``scorer=None`` an accepted formula earns 1. Two factors beyond SPEC §5 multiply it:
+    ``scorer=None`` an accepted formula earns 1. Two factors beyond docs/spec.md §5 multiply it:
     ``early_factor`` when the formula already accepts a proper prefix of some demonstration
     (:func:`accepts_early`; the demonstrations are episodes, which end as soon as the formula
     holds; 0 rewards only formulas first satisfied where every demonstration ends), and

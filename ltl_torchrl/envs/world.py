@@ -1,4 +1,4 @@
-"""The Craft world of SPEC §2 as batched torch functions.
+"""The Craft world of docs/spec.md §2 as batched torch functions.
 
 Every rule of the world is written once, here, as a function over a batch of ``n`` worlds
 (leading dimension; no Python loop over rows). The TorchRL env (:mod:`.craft`), the task layer
@@ -18,7 +18,7 @@ The rules, one function each:
 Cells are addressed by flat index ``row * SIZE + col``. Index ``CELLS`` (49) is an "off-map"
 sentinel cell whose content is :data:`OFF_MAP`, so bounds checks are table look-ups; an object
 kind that is not on the grid has position :data:`NOWHERE` (50). A map holds at most one object
-of each kind (SPEC §2), so "the nearest x" is "the x".
+of each kind (docs/spec.md §2), so "the nearest x" is "the x".
 
 Examples:
     >>> import torch
@@ -48,7 +48,7 @@ MEMORY = 2 * SIZE - 1  # 13: side of the egocentric memory, the whole map from a
 HORIZON = 20  # steps per episode
 PLACE_PROB = 0.3  # probability of placing an object the command does not name
 MAX_OCCUPIED_NEIGHBOURS = 2  # a cell may receive an object only if <= 2 4-neighbours occupied
-# closer_x at step 0: true for every kind on the map or held (SPEC §2 says false), so that
+# closer_x at step 0: true for every kind on the map or held (docs/spec.md §2 says false), so that
 # `closer_p U p` can hold at the start and safety formulas are feasible (docs/design.md).
 CLOSER_AT_START = True
 
@@ -191,7 +191,8 @@ def closer_rule(
     inventory_changed: Tensor,
     facing_kind: Tensor,
 ) -> Tensor:
-    """``closer_x`` at a step ``t > 0`` (SPEC §2); all ``[n, 6]`` but ``inventory_changed [n]``.
+    """``closer_x`` at a step ``t > 0`` (docs/spec.md §2.4); all ``[n, 6]`` but
+    ``inventory_changed [n]``.
 
     True when the distance to ``x`` went down; or it is unchanged, the inventory changed and
     ``closer_x`` held at ``t - 1``; or it is unchanged and the robot now faces ``x``
@@ -452,7 +453,7 @@ def sample_layout(
     place_prob: float = PLACE_PROB,
     device: torch.device | str | None = None,
 ) -> tuple[Tensor, Tensor, Tensor]:
-    """Random ``(grid [n,7,7], agent [n,2], facing [n])`` following SPEC §2.
+    """Random ``(grid [n,7,7], agent [n,2], facing [n])`` following docs/spec.md §2.
 
     Kinds with ``required[:, k]`` (bool ``[n, 6]``) are always placed, every other kind with
     probability ``place_prob``; at most one of each kind. Kinds are placed one at a time, in a

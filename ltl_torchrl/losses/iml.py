@@ -1,4 +1,5 @@
-"""Iterative maximum likelihood (IML, SPEC §5): a per-command memory of pseudo-gold formulas.
+"""Iterative maximum likelihood (IML, docs/spec.md §5.8): a per-command memory of pseudo-gold
+formulas.
 
 Each exploration round samples ``K`` formulas per command; every formula with a positive
 reward (its grounding accepts all the command's demonstrations) enters that command's

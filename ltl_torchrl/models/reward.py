@@ -1,4 +1,4 @@
-"""The planner-based scorer of ``R(z, E)`` (SPEC §5), injected into ``envs.parse_env``.
+"""The planner-based scorer of ``R(z, E)`` (docs/spec.md §5), injected into ``envs.parse_env``.
 
 ``PlannerScorer(planner, demos)(commands, formulas)`` returns, for each (command, formula)
 pair, the mean over the command's k demonstrations of the mean over steps of

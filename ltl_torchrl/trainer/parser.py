@@ -50,6 +50,7 @@ from ltl_torchrl.trainer.common import (
     setup,
 )
 from ltl_torchrl.trainer.loggers import LoggerConfig, Loggers, make_loggers
+from ltl_torchrl.trainer.progress import epochs_left, plain_library_logs
 
 
 @dataclass
@@ -75,7 +76,7 @@ class LossConfig:
 class WeakConfig:
     """Weak supervision (``method=reinforce | iml``): exploration, reward, schedules."""
 
-    planner: str = "checkpoints/planner.pt"  # the reward's planner (SPEC §5)
+    planner: str = "checkpoints/planner.pt"  # the reward's planner (docs/spec.md §5)
     reward: str = "planner"  # the demonstrator model of R(z, E): planner (the paper's: the
     #                          learned planner's likelihood) | rational | maxent (exact models,
     #                          data/demonstrators.py) | accept (1 if every demo is accepted)
@@ -83,8 +84,8 @@ class WeakConfig:
     maxent_slack: int = 2  # maxent: steps beyond each demo's length in the episode count
     select: str = "exec"  # the exported epoch's validation criterion: exec (ties: reward) |
     #                       reward (the mean R of greedy parses; ties: exec)
-    early_factor: float = 1.0  # R(z, E) * this when z accepts a demo before its end (SPEC §2
-    #                            episodes would stop there); 1: SPEC §5, 0: such z earn 0
+    early_factor: float = 1.0  # R(z, E) * this when z accepts a demo before its end (an
+    #                 episode would stop there, docs/spec.md §2.7); 1: §5.5, 0: such z earn 0
     size_decay: float = 1.0  # R(z, E) * size_decay ** (tokens of z): simplicity prior (1: off)
     samples: int = 16  # K formulas per command per batch (the paper's IML: 128)
     commands: int = 64  # B commands per collector batch
@@ -277,6 +278,9 @@ def _fit(cfg: Config, model, train_epoch: Callable[[int, torch.optim.Optimizer],
         if run.out_of_time():
             tqdm.write(f"stopping: run.max_minutes={cfg.run.max_minutes} reached")
             break
+        bar.total = epochs_left(epoch + 1, cfg.optim.epochs, run.elapsed(),
+                                60 * cfg.run.max_minutes)  # the ETA under the time budget
+        bar.refresh()
     bar.close()
     run.logger.close()
     return {"best": best, "history": history, "checkpoint": str(repo_path(cfg.run.export)),
@@ -430,6 +434,7 @@ def run(cfg: Config) -> dict:
         if value < 1:
             raise ConfigError(f"{key} must be >= 1, got {value}")
     setup(cfg.seed, cfg.threads)
+    plain_library_logs()
     if cfg.method not in METHODS:
         raise ConfigError(f"method={cfg.method!r} is not available; known: {', '.join(METHODS)}")
     if not 0 < cfg.optim.lr_decay <= 1:

@@ -1,4 +1,4 @@
-"""Weak supervision of the parser (SPEC §5, paper §5): ``method=reinforce | iml``.
+"""Weak supervision of the parser (docs/spec.md §5, paper §5): ``method=reinforce | iml``.
 
 The parser learns from (command, demonstrations) pairs and the pretrained planner only:
 training commands are loaded and their ``formula``/``class`` fields dropped before anything
@@ -46,7 +46,6 @@ from collections.abc import Sequence
 
 import torch
 from tensordict import TensorDict
-from tqdm.auto import trange
 
 from ltl_torchrl.collectors import make_collector
 from ltl_torchrl.data import Command
@@ -81,6 +80,7 @@ from ltl_torchrl.trainer.parser import (
     optimizer_step,
     parser_val_metrics,
 )
+from ltl_torchrl.trainer.progress import bar
 
 REWARDS = ("planner", "accept", *DEMONSTRATORS)
 SELECTIONS = ("exec", "reward")  # the validation metric that picks the exported epoch
@@ -225,6 +225,8 @@ def mine_round(memory: PseudoGold, rewards: FormulaRewards, cfg: Config, rank=No
                       max_size=cfg.model.max_len):
             cs.append(c)
             fs.append(f)
+    print(f"mining: {len(fs)} formulas for {len(rewards.traces)} commands, scoring them",
+          flush=True)
     added = memory.update(cs, fs, rewards(cs, fs), rank) if fs else 0
     return {"mined": float(len(fs)), "mine_added": float(added)}
 
@@ -321,13 +323,12 @@ def train(cfg: Config) -> dict:
             if rb is None:
                 return
             steps = math.ceil(len(rb) / cfg.optim.batch_size)
-            for _ in range(w.fit_passes):
+            for _ in bar(range(w.fit_passes), f"epoch {epoch + 1}: fit", w.fit_passes, "pass"):
                 add(minibatch_epoch(rb, steps, lambda b: loss_fn(_trim(b, target="target")),
                                     optim, fit_params, cfg.optim.grad_clip), w.fit_passes)
 
         t0 = time.monotonic()
-        for _ in trange(per_round, desc=f"epoch {epoch + 1}: explore", unit="batch",
-                        leave=False, disable=None):
+        for _ in bar(range(per_round), f"epoch {epoch + 1}: explore", per_round, "batch"):
             batch = next(batches)
             add(explore(batch), per_round)
             if loss is not None:

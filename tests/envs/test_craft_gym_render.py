@@ -75,3 +75,17 @@ def test_render_rgb():
     assert tuple(img[3 * 20 + 4, 3 * 20 + 4]) == AGENT
     down = render_rgb(Map(agent=(3, 3), facing="down", objects=m.objects), cell=20)
     assert not np.array_equal(img, down)  # the facing marker differs
+
+
+def test_import_ltl_torchrl_registers_the_ids_without_torch():
+    import subprocess
+    import sys
+
+    from ltl_torchrl import EPISODE_STEPS
+
+    code = ("import sys, gymnasium, ltl_torchrl; print('torch' in sys.modules, "
+            "gymnasium.spec('ltl_torchrl/Craft-v0').max_episode_steps, "
+            "gymnasium.spec('ltl_torchrl/CraftTask-v0').max_episode_steps)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["False", "20", "20"] and EPISODE_STEPS == HORIZON

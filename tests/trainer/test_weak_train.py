@@ -240,3 +240,27 @@ def test_parser_weak_yaml_composes_to_valid_configs(overrides, name):
     p = pipe["parser"]
     assert p["method"] == "iml" and p["skip_if_checkpoint"] is False
     assert not p["run"]["export"].startswith("checkpoints/")  # make run keeps committed models
+
+
+def test_make_run_trains_the_recipe_of_the_released_weak_parser():
+    """`make run` (configs/pipeline.yaml) and configs/parser_weak_rational.yaml differ only in
+    where they write and in the planner, which the rational reward does not read."""
+    import dataclasses
+
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from ltl_torchrl.trainer import pipeline
+    from ltl_torchrl.trainer.common import CONFIG_DIR, validate
+    from ltl_torchrl.trainer.parser import Config
+
+    with initialize_config_dir(str(CONFIG_DIR), version_base=None):
+        pipe = OmegaConf.to_container(compose("pipeline"), resolve=True)
+        release = OmegaConf.to_container(compose("parser_weak_rational"), resolve=True)
+    pipe.pop("stage"), release.pop("stage")
+    parser = pipeline.stage_configs(validate(pipe, pipeline.Config, "pipeline"))[1]
+    a = dataclasses.asdict(validate(parser, Config, "parser"))
+    b = dataclasses.asdict(validate(release, Config, "parser"))
+    for cfg in (a, b):
+        cfg["weak"].pop("planner"), cfg["run"].pop("name"), cfg["run"].pop("export")
+    assert a == b and a["weak"]["reward"] == "rational"
