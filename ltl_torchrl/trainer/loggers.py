@@ -122,6 +122,20 @@ def make_loggers(cfg: LoggerConfig, run_dir: str | Path, exp_name: str) -> Logge
     return Loggers(loggers)
 
 
+def trim_csv_scalars(run_dir: str | Path, last_step: int) -> int:
+    """Drop the CSV scalar rows logged after ``last_step`` (``step,value`` lines): a run killed
+    after logging an epoch but before checkpointing it logs that epoch again when it resumes.
+    Returns how many rows went."""
+    dropped = 0
+    for path in Path(run_dir).glob("csv/*/scalars/**/*.csv"):
+        lines = path.read_text().splitlines(keepends=True)
+        kept = [ln for ln in lines if not ln.strip() or float(ln.split(",", 1)[0]) <= last_step]
+        if len(kept) != len(lines):
+            dropped += len(lines) - len(kept)
+            path.write_text("".join(kept))
+    return dropped
+
+
 def log_executions(logger: Loggers, planner: nn.Module, formulas: Sequence[Formula | str],
                    maps: Sequence[Map], step: int, tag: str = "exec") -> dict[str, Any]:
     """Execute each formula on its map with the planner (greedy, at most ``W.HORIZON``

@@ -49,7 +49,7 @@ from ltl_torchrl.trainer.common import (
     save_config,
     setup,
 )
-from ltl_torchrl.trainer.loggers import LoggerConfig, Loggers, make_loggers
+from ltl_torchrl.trainer.loggers import LoggerConfig, Loggers, make_loggers, trim_csv_scalars
 from ltl_torchrl.trainer.progress import epochs_left, plain_library_logs
 
 
@@ -245,6 +245,7 @@ def _fit(cfg: Config, model, train_epoch: Callable[[int, torch.optim.Optimizer],
         if state is not None:
             state.load_state_dict(run.resumed["state"])
         epoch0, best, history = (run.resumed[k] for k in ("epoch", "best", "history"))
+        trim_csv_scalars(run.dir, epoch0)  # rows of an epoch logged but never checkpointed
         print(f"resumed {run.last} at epoch {epoch0}")
     bar = tqdm(range(epoch0, cfg.optim.epochs), desc=cfg.run.name, unit="epoch",
                initial=epoch0, total=cfg.optim.epochs, disable=None)  # off without a TTY

@@ -117,3 +117,15 @@ def test_weak_training_logs_executions_every_video_interval(tmp_path):
     })
     videos = tmp_path / "w" / "csv" / "w" / "videos" / "val" / "exec"
     assert sorted(p.name for p in videos.iterdir()) == ["0_2.pt", "0_4.pt", "1_2.pt", "1_4.pt"]
+
+
+def test_a_resume_drops_the_rows_of_an_epoch_it_redoes(tmp_path):
+    from ltl_torchrl.trainer.loggers import trim_csv_scalars
+
+    scalars = tmp_path / "csv" / "run" / "scalars"
+    (scalars / "val").mkdir(parents=True)
+    (scalars / "val" / "exec.csv").write_text("1,0.5\n2,0.7\n3,0.72\n")
+    (scalars / "lr.csv").write_text("1,0.002\n2,0.002\n")
+    assert trim_csv_scalars(tmp_path, 2) == 1
+    assert (scalars / "val" / "exec.csv").read_text() == "1,0.5\n2,0.7\n"
+    assert (scalars / "lr.csv").read_text() == "1,0.002\n2,0.002\n"
