@@ -20,7 +20,7 @@ from ltl_torchrl.trainer.stages import STAGES, run_stage
 
 USER_ERRORS = (ConfigError, CheckpointError, ValueError, FileNotFoundError, KeyError)
 
-__all__ = ["STAGES", "main", "run_stage"]
+__all__ = ["STAGES", "cli", "main", "run_stage"]
 
 
 @hydra.main(config_path=str(CONFIG_DIR), config_name="pipeline", version_base=None)
@@ -36,5 +36,35 @@ def main(cfg: DictConfig) -> None:
         sys.exit(2)
 
 
-if __name__ == "__main__":
+def cli() -> None:
+    """The command line: its overrides are composed once up front, so that a bad one (an
+    unknown key, a wrong value) is one ``error:`` line and exit 2, not Hydra's report; Hydra's
+    own flags (``--help``, ``--cfg``, ``-m``) go straight to it."""
+    from hydra import compose, initialize_config_dir
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    name, overrides, args = "pipeline", [], sys.argv[1:]
+    while args:
+        arg = args.pop(0)
+        if arg in ("--config-name", "-cn") and args:
+            name = args.pop(0)
+        elif arg.startswith("--config-name="):
+            name = arg.split("=", 1)[1]
+        elif arg.startswith("-"):
+            return main()
+        else:
+            overrides.append(arg)
+    try:
+        with initialize_config_dir(str(CONFIG_DIR), version_base=None):
+            compose(config_name=name, overrides=overrides)
+    except (HydraException, OmegaConfBaseException) as err:
+        lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()] or [repr(err)]
+        hint = lines[1:2] if len(lines) > 1 and not lines[1].endswith(":") else []
+        print("error: " + " ".join(lines[:1] + hint), file=sys.stderr)
+        sys.exit(2)
     main()
+
+
+if __name__ == "__main__":
+    cli()

@@ -44,3 +44,16 @@ def test_data_stage_generates_then_reuses(tmp_path, capsys):
     run_stage("data", {"out": str(out), "num_commands": 12, "demos": 1})
     assert "reusing" in capsys.readouterr().out
     assert (out / "train.jsonl").read_bytes() == first and len(first.splitlines()) >= 7
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--config-name", "parser_weak", "weak.bogus=1"],
+     "error: Could not override 'weak.bogus'. To append to your config use +weak.bogus=1"),
+    (["--config-name", "nope"], "error: Cannot find primary config 'nope'."),
+])
+def test_a_bad_override_is_one_error_line_not_hydras_report(args, message):
+    proc = subprocess.run([sys.executable, "-m", "ltl_torchrl.trainer", *args],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
+    assert proc.stderr.startswith(message), proc.stderr
