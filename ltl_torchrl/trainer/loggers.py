@@ -7,6 +7,7 @@ library is needed.
 
 from __future__ import annotations
 
+import hashlib
 import io
 import os
 from collections.abc import Sequence
@@ -113,6 +114,8 @@ def make_loggers(cfg: LoggerConfig, run_dir: str | Path, exp_name: str) -> Logge
                 exp_name,
                 offline=cfg.wandb_mode == "offline",
                 save_dir=str(run_dir),
+                id=wandb_run_id(run_dir),  # a resumed run continues the same wandb run
+                resume="allow",
                 project=cfg.project,
                 log_env_packages=False,
             )
@@ -120,6 +123,11 @@ def make_loggers(cfg: LoggerConfig, run_dir: str | Path, exp_name: str) -> Logge
     if cfg.tensorboard:
         loggers.append(TensorboardLogger(exp_name, log_dir=str(run_dir / "tb")))
     return Loggers(loggers)
+
+
+def wandb_run_id(run_dir: Path) -> str:
+    """The wandb run id of a run directory, the same every time the run (re)starts."""
+    return hashlib.sha1(str(Path(run_dir).absolute()).encode()).hexdigest()[:16]
 
 
 def trim_csv_scalars(run_dir: str | Path, last_step: int) -> int:

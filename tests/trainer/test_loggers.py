@@ -129,3 +129,16 @@ def test_a_resume_drops_the_rows_of_an_epoch_it_redoes(tmp_path):
     assert trim_csv_scalars(tmp_path, 2) == 1
     assert (scalars / "val" / "exec.csv").read_text() == "1,0.5\n2,0.7\n"
     assert (scalars / "lr.csv").read_text() == "1,0.002\n2,0.002\n"
+
+
+def test_a_restarted_run_logs_into_the_same_wandb_run(tmp_path):
+    from ltl_torchrl.trainer.loggers import wandb_run_id
+
+    for step in range(2):  # the run, then its resume
+        loggers = make_loggers(LoggerConfig(wandb=True), tmp_path, "exp")
+        loggers.log_metrics({"train/reward": 1.0}, step=step)
+        loggers.close()
+    runs = [p.name for p in (tmp_path / "wandb").glob("offline-run-*")]
+    run_id = wandb_run_id(tmp_path)
+    assert len(runs) == 2 and all(run_id in name for name in runs), runs  # synced as one run
+    assert wandb_run_id(tmp_path / "other") != run_id
