@@ -152,6 +152,9 @@ class _Run:
     def __init__(self, cfg: Config):
         check_run(cfg.run)
         self.cfg, self.dir = cfg, run_dir(repo_path(cfg.run.root), cfg.run.name)
+        export = repo_path(cfg.run.export)  # this run's (the lock is held): a killed write's
+        for leftover in export.parent.glob(f".{export.name}.*.tmp"):  # temporary file goes
+            leftover.unlink(missing_ok=True)
         save_config(cfg, self.dir)
         self.last = self.dir / "checkpoint.pt"
         self.logger = make_loggers(cfg.logger, self.dir, cfg.run.name)
