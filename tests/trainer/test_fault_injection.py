@@ -1,7 +1,7 @@
-"""Fault injection: a real training process killed (SIGKILL) at random moments — while it
-imports, trains, or writes its checkpoint and export — resumes every time, leaves no
-temporary file, never touches a released file, and ends with the weights of a run that was
-never stopped, bit for bit."""
+"""Fault injection: a real training process killed (SIGKILL) after its second epoch and then at
+random moments — while it imports, trains, or writes its checkpoint and export — resumes
+every time, leaves no temporary file, never touches a released file, and ends with the
+weights of a run that was never stopped, bit for bit."""
 
 import hashlib
 import os
@@ -41,11 +41,24 @@ def test_random_kills_resume_to_the_uninterrupted_result(tmp_path):
     released = digest_released()
     subprocess.run(command("straight"), check=True, capture_output=True, env=env, cwd=REPO_ROOT)
     rng = random.Random(0)
+    last = tmp_path / "killed" / "checkpoint.pt"
+
+    def after_epoch(n: int) -> bool:
+        try:
+            return torch.load(last, weights_only=False)["epoch"] >= n
+        except (FileNotFoundError, EOFError, RuntimeError, KeyError):
+            return False
+
     kills = 0
-    for _ in range(4):  # kill at a random moment, then start the same command again
+    for attempt in range(4):  # kill, then start the same command again
         proc = subprocess.Popen(command("killed"), env=env, cwd=REPO_ROOT,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        time.sleep(rng.uniform(2.0, 9.0))
+        if attempt == 0:  # once surely mid-training: right after the second epoch's checkpoint
+            deadline = time.monotonic() + 300
+            while proc.poll() is None and not after_epoch(2) and time.monotonic() < deadline:
+                time.sleep(0.05)
+        else:  # then at random moments: importing, training, writing
+            time.sleep(rng.uniform(2.0, 9.0))
         if proc.poll() is not None:
             break
         proc.send_signal(signal.SIGKILL)

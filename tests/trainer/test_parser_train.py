@@ -187,48 +187,6 @@ def test_training_never_replaces_a_released_file_by_default(data_dir, tmp_path, 
     assert not (tmp_path / "sup").exists()  # refused before the run directory is made
 
 
-def test_a_killed_run_resumes_to_the_uninterrupted_result(data_dir, tmp_path):
-    """A real training process is killed after its second epoch's checkpoint; the same command
-    run again resumes and exports the same weights, bit for bit, as a run never stopped."""
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
-
-    import torch
-
-    from ltl_torchrl.trainer.common import REPO_ROOT
-
-    def command(name):
-        over = [f"data.dir={data_dir}", f"run.root={tmp_path}", f"run.name={name}",
-                f"run.export={tmp_path / name}.pt", "optim.epochs=5", "optim.batch_size=4",
-                "logger.wandb=false", "model.glove=false", "model.emb_dim=16",
-                "model.enc_hidden=32", "model.dec_hidden=64", "model.attn_dim=32"]
-        return [sys.executable, "-m", "ltl_torchrl.trainer", "--config-name", "parser", *over]
-
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    subprocess.run(command("straight"), check=True, capture_output=True, env=env, cwd=REPO_ROOT)
-    proc = subprocess.Popen(command("killed"), env=env, cwd=REPO_ROOT,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    last = tmp_path / "killed" / "checkpoint.pt"
-    deadline = time.monotonic() + 300
-    while time.monotonic() < deadline and proc.poll() is None:
-        try:
-            if torch.load(last, weights_only=False)["epoch"] >= 2:
-                break
-        except (FileNotFoundError, EOFError, RuntimeError, KeyError):
-            pass
-        time.sleep(0.05)
-    assert proc.poll() is None, "the run ended before it could be killed"
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    subprocess.run(command("killed"), check=True, capture_output=True, env=env, cwd=REPO_ROOT)
-    a = torch.load(tmp_path / "straight.pt", weights_only=True)["state_dict"]
-    b = torch.load(tmp_path / "killed.pt", weights_only=True)["state_dict"]
-    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
-
-
 @pytest.mark.parametrize("over, message", [
     ({"optim": {"epochs": -1}}, "optim.epochs must be >= 1"),
     ({"optim": {"batch_size": 0}}, "optim.batch_size must be >= 1"),
