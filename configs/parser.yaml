@@ -25,6 +25,8 @@ model:                      # ltl_torchrl.models.ParserConfig
   max_words: 100
   generator: true
   glove: true
+  embeddings: frozen        # with glove: frozen (fixed glove.6B.50d rows for every word, unseen
+                            # ones too; emb_dim 50) | finetune (train the GloVe-initialised rows)
   negation: false
   next: false
 

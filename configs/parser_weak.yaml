@@ -14,6 +14,7 @@ model:                      # smaller than the supervised parser: weak supervisi
   dec_hidden: 128
   attn_dim: 64
   generator: true           # J_GEN: false for the "RL" / "IML" rows
+  embeddings: finetune      # the released weak parsers' (frozen: untested for weak supervision)
 
 optim:
   lr: 2.0e-3
@@ -44,7 +45,7 @@ weak:                       # ltl_torchrl/trainer/parser.py:WeakConfig
   gen_warmup: 0
   baseline: mean            # reinforce: leave-one-out mean | learned
   memory: 4                 # iml: pseudo-gold formulas per command
-  weighting: uniform        # iml: uniform (beta = 0) | reward | best
+  weighting: uniform        # iml: uniform (beta = 0) | reward | best | marginal (MML)
   fit_passes: 4             # iml: passes over the memory per exploration round
   describe: 0.0             # iml: λ > 0 ranks the memory by log R + λ log p(x | z), p from a
                             #   describer fitted to the memory (docs/weak.md; 0: by R)

@@ -17,7 +17,7 @@ data:                   # ltl_torchrl/trainer/data.py: Config
 
 parser:                 # ltl_torchrl/trainer/parser.py: Config (+ skip_if_checkpoint)
   method: iml           # the recipe of checkpoints/parser-weak.pt (configs/parser_weak_rational.yaml)
-  model: {enc_hidden: 64, dec_hidden: 128, attn_dim: 64, generator: true}
+  model: {enc_hidden: 64, dec_hidden: 128, attn_dim: 64, generator: true, embeddings: finetune}
   optim: {lr: 2.0e-3, batch_size: 16, epochs: 30}
   weak: {planner: checkpoints/planner.pt, reward: rational, early_factor: 0.01, mine: 16,
          select: reward}

@@ -15,12 +15,15 @@ the model produced, which evaluation scores.
 >>> run = Planner.load().execute(result, random_map(result.formula, seed=0))
 >>> run.success, run.steps == len(run.actions), run.frames[0].dtype
 (True, True, dtype('uint8'))
->>> r = parser.parse("eventually take the banana")   # a word it never saw
+>>> r = parser.parse("always be near the home")   # a word it never saw: read by GloVe
+>>> str(r.formula), r.unseen_words, r.guess
+('G house', ('home',), False)
+>>> r = parser.parse("eventually take the zqxv")   # no meaning at all
 >>> r.unknown_words, r.guess
-(('banana',), True)
->>> r = parser.parse("do not go to the flag")   # this parser has no negation: it says F flag
+(('zqxv',), True)
+>>> r = parser.parse("do not go to the flag")   # this parser has no "!": it cannot say "not"
 >>> str(r.formula), r.negation_unsupported
-('F flag', True)
+('G flag', True)
 """
 
 from __future__ import annotations
@@ -112,10 +115,14 @@ class ParseResult:
 
     ``formula``: the best formula, simplified; ``decoded``: that formula as the model decoded
     it; ``nbest``: ``(simplified formula, log-probability)`` of the beam, best first, each
-    formula once (the score of its best decoding); ``unknown_words``: words outside the
-    parser's vocabulary; ``guess``: there were unknown words or none at all, so the formula is
-    a guess; ``negation_unsupported``: the sentence negates but the parser has no ``!``, so its
-    formula cannot say so and may mean the opposite; ``notes``: all of that, for people.
+    formula once (the score of its best decoding); ``unknown_words``: words without a meaning
+    to the parser (outside its training words; with frozen embeddings also outside GloVe and
+    without a near spelling, ``models.Parser.meaning``); ``unseen_words``: words outside its
+    training words read by their pretrained vector or nearest spelling (frozen embeddings: a
+    ``banana`` reads as the nearest object the parser knows); ``guess``: there were unknown words or
+    none at all, so the formula is a guess; ``negation_unsupported``: the sentence negates but
+    the parser has no ``!``, so its formula cannot say so and may mean the opposite;
+    ``notes``: all of that, for people.
     """
 
     sentence: str
@@ -123,6 +130,7 @@ class ParseResult:
     decoded: Formula
     nbest: tuple[tuple[Formula, float], ...]
     unknown_words: tuple[str, ...] = ()
+    unseen_words: tuple[str, ...] = ()
     guess: bool = False
     negation_unsupported: bool = False
     notes: tuple[str, ...] = ()
@@ -138,6 +146,8 @@ class ParseResult:
                "guess": self.guess, "negation_unsupported": self.negation_unsupported}
         if self.unknown_words:
             row["unknown_words"] = list(self.unknown_words)
+        if self.unseen_words:
+            row["unseen_words"] = list(self.unseen_words)
         if self.notes:
             row["note"] = "; ".join(self.notes)
         return row
@@ -201,18 +211,26 @@ class Parser:
         for f, score in candidates:
             nbest.setdefault(simplify(f), score)
         words = tokenize(sentence)
-        unknown = tuple(dict.fromkeys(self.model.words.unknown(sentence)))
+        unknown = tuple(dict.fromkeys(self.model.unknown(sentence)))
+        meanings = {w: self.model.meaning(w) for w in words}
+        respelled = {w: m for w, m in meanings.items() if m not in (w, None)}
+        unseen = tuple(w for w, m in meanings.items()
+                       if m is not None and w not in self.model.words.index)
         negated = negation_words(sentence)
         unsupported = bool(negated) and not self.negation
         notes = []
         if not words:
             notes.append("no words in the input; the formula is the model's guess for an empty "
                          "command")
-        elif all(w not in self.model.words.index for w in words):
+        elif len(unknown) == len(set(words)):
             notes.append("none of the words is known to the model; the formula is a guess")
         elif unknown:
             notes.append(f"words outside the parser's vocabulary: {', '.join(unknown)}; the "
                          "formula is a guess")
+        if unseen:
+            notes.append("never seen in training, read by their pretrained meaning: "
+                         + ", ".join(f"{w} (as {respelled[w]})" if w in respelled else w
+                                     for w in unseen))
         if len(words) > self.model.config.max_words:
             notes.append(f"only the first {self.model.config.max_words} of {len(words)} words "
                          "were read")
@@ -221,7 +239,9 @@ class Parser:
                          "parser cannot express negation (no '!' in its formulas): the formula "
                          "leaves it out and may mean the opposite")
         return ParseResult(sentence, next(iter(nbest)), candidates[0][0], tuple(nbest.items()),
-                           unknown, not words or bool(unknown), unsupported, tuple(notes))
+                           unknown_words=unknown, unseen_words=unseen,
+                           guess=not words or bool(unknown), negation_unsupported=unsupported,
+                           notes=tuple(notes))
 
 
 @dataclass(frozen=True)

@@ -80,13 +80,20 @@ def test_greedy_has_one_candidate(parser):
 
 
 def test_unknown_words_make_a_guess(parser):
-    r = parser.parse("eventually take the banana and the kiwi")
-    assert r.unknown_words == ("banana", "kiwi") and r.guess
-    assert "banana, kiwi" in r.notes[0] and "guess" in r.notes[0]
-    assert parser.parse("blorf zarg").notes[0].startswith("none of the words")
+    r = parser.parse("eventually take the zqxv and the vvkpq")
+    assert r.unknown_words == ("zqxv", "vvkpq") and r.guess
+    assert "zqxv, vvkpq" in r.notes[0] and "guess" in r.notes[0]
+    assert parser.parse("blorfzq zargqx").notes[0].startswith("none of the words")
     assert parser.parse("").guess and parser.parse("!!!").notes[0].startswith("no words")
     row = r.to_json()
-    assert row["unknown_words"] == ["banana", "kiwi"] and row["guess"] and "guess" in row["note"]
+    assert row["unknown_words"] == ["zqxv", "vvkpq"] and row["guess"] and "guess" in row["note"]
+
+
+def test_words_never_seen_in_training_are_read_by_their_pretrained_meaning(parser):
+    r = parser.parse("eventually take the banana and go to the dwelling")
+    assert r.unseen_words == ("banana", "dwelling") and not r.unknown_words and not r.guess
+    assert "pretrained meaning: banana, dwelling" in r.notes[0]
+    assert r.to_json()["unseen_words"] == ["banana", "dwelling"]
 
 
 def test_negation_the_parser_cannot_express_is_reported(parser):

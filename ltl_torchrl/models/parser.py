@@ -6,6 +6,11 @@ s: ``decoder`` over post-order formula tokens under a :class:`FormulaMask` (ever
 sequence is a formula within the length budget), ``generator`` over words under a
 :class:`FreeMask` (reconstruction, ``J_GEN``).
 
+``ParserConfig.embeddings="frozen"`` keeps the GloVe vectors fixed, so a word never seen in
+training still has a meaning: at parse time it gets its GloVe row (appended in memory, read
+from the installed package), or the row of its nearest spelling (:meth:`Glove.nearest`);
+only words with neither are UNK. The generator's vocabulary stays the training words.
+
 For TorchRL, :func:`make_parser_actor` wraps it as a ``ProbabilisticActor`` whose action is
 the whole token sequence: :class:`FormulaDistribution` samples autoregressively (masked,
 ε-dithered) and teacher-forces in ``log_prob`` — the env is ``envs.parse_env.ParseEnv``.
@@ -29,11 +34,20 @@ from torch import Tensor, nn
 from torch.distributions import Distribution
 from torchrl.modules import ProbabilisticActor
 
+from ltl_torchrl.data.grammar import tokenize
 from ltl_torchrl.envs.formula_mask import FormulaMask, FreeMask
 from ltl_torchrl.ltl import Formalism, Formula, Vocabulary
 from ltl_torchrl.models.decoder import AttnDecoder, Decoded
 from ltl_torchrl.models.encoder import Encoded, Encoder
-from ltl_torchrl.models.vocab import WordModelCheckpoint, WordVocab, init_glove
+from ltl_torchrl.models.glove import DIM, NAME, GloveMissing, load_glove
+from ltl_torchrl.models.vocab import (
+    SPECIALS,
+    UNK,
+    WordModelCheckpoint,
+    WordVocab,
+    init_glove,
+    pad,
+)
 from ltl_torchrl.runtime import verify_checksum
 
 KIND = "parser"
@@ -54,8 +68,19 @@ class ParserConfig:
     max_words: int = 100  # longer sentences are cut (a 500-word input still parses)
     generator: bool = True
     glove: bool = True  # use GloVe when the optional extra is installed
+    embeddings: str = "frozen"  # with glove: frozen (the glove.6B.50d vectors of any word,
+    #   never trained: words unseen in training keep their meaning; needs emb_dim=50) |
+    #   finetune (GloVe initialises the training words' rows, then trains them)
     negation: bool = False  # formalism switches (docs/spec.md §1.9)
     next: bool = False
+
+    def __post_init__(self):
+        if self.embeddings not in ("finetune", "frozen"):
+            raise ValueError(f"model.embeddings must be finetune or frozen, got "
+                             f"{self.embeddings!r}")
+        if self.embeddings == "frozen" and self.glove and self.emb_dim != DIM:
+            raise ValueError(f"model.embeddings=frozen reads the 50-d GloVe vectors: "
+                             f"model.emb_dim must be 50, got {self.emb_dim}")
 
 
 class Parser(WordModelCheckpoint, nn.Module):
@@ -76,19 +101,77 @@ class Parser(WordModelCheckpoint, nn.Module):
         self.decoder = AttnDecoder(len(self.formulas), m, **sizes)
         self.generator = AttnDecoder(len(words), m, **sizes) if cfg.generator else None
         self._masks: dict[tuple, FormulaMask] = {}
+        self.frozen = cfg.embeddings == "frozen" and cfg.glove
+        self._meanings: dict[str, str | None] = {}  # frozen: word -> the word it is read as
+        self._rows: dict[str, int] = {}  # frozen: GloVe word -> its id in encoder.extra
+        if self.frozen:
+            try:
+                self._glove = load_glove()
+            except GloveMissing as err:
+                raise GloveMissing(f"{err}: this parser reads frozen {NAME} vectors "
+                                   "(model.embeddings=frozen; finetune works without)") from None
+            self._message = init_glove(self.encoder.embed, words)
+            self.encoder.embed.weight.requires_grad_(False)
 
     def init_embeddings(self) -> str:
         """GloVe rows for the known words when enabled and installed; returns a log line."""
+        if self.frozen:
+            return f"{self._message}, frozen; unseen words read from {NAME} when parsing"
         return init_glove(self.encoder.embed, self.words, self.config.glove)
+
+    def payload(self, **extra):
+        """:meth:`WordModelCheckpoint.payload`, naming the frozen vectors (``"vectors"``)."""
+        return super().payload(**({"vectors": NAME} if self.frozen else {}), **extra)
+
+    @classmethod
+    def from_payload(cls, payload):
+        """As :meth:`WordModelCheckpoint.from_payload`; checkpoints older than the
+        ``embeddings`` setting fine-tuned theirs."""
+        if payload.get("vectors", NAME) != NAME:
+            raise ValueError(f"this parser reads {payload['vectors']} vectors; only {NAME} "
+                             "is supported")
+        config = {"embeddings": "finetune", **payload.get("config", {})}
+        return super().from_payload({**payload, "config": config})
 
     @property
     def device(self) -> torch.device:
         return self.encoder.embed.weight.device
 
     # ---- encoding ---------------------------------------------------------------------
+    def meaning(self, word: str) -> str | None:
+        """The word whose vector ``word`` is read with: itself when a training word (frozen:
+        any GloVe word), else (frozen) its nearest spelling; ``None``: no meaning (UNK)."""
+        if word in self.words.index:
+            return word
+        if not self.frozen:
+            return None
+        if word not in self._meanings:
+            self._meanings[word] = word if word in self._glove.index else self._glove.nearest(
+                word, self.words.tokens[len(SPECIALS):])
+        return self._meanings[word]
+
+    def unknown(self, sentence: str) -> list[str]:
+        """The words of ``sentence`` without a meaning (read as UNK)."""
+        return [w for w in tokenize(sentence) if self.meaning(w) is None]
+
+    def word_id(self, word: str) -> int:
+        """The encoder id of ``word``; frozen, a new GloVe word's row is appended first."""
+        m = self.meaning(word)
+        if m is None:
+            return UNK
+        if m in self.words.index:
+            return self.words.index[m]
+        if m not in self._rows:
+            self._rows[m] = self.encoder.extend(self._glove.vector(m)[None])
+        return self._rows[m]
+
     def tokenize(self, sentences: Sequence[str]) -> tuple[Tensor, Tensor]:
-        """``(tokens [N, T], lengths [N])`` on the parser's device."""
-        tokens, lengths = self.words.encode_batch(sentences, self.config.max_words)
+        """``(tokens [N, T], lengths [N])`` on the parser's device (word ids then EOS)."""
+        if self.frozen:
+            tokens, lengths = pad([[self.word_id(w) for w in tokenize(s)[: self.config.max_words]]
+                                   + [WordVocab.EOS] for s in sentences])
+        else:
+            tokens, lengths = self.words.encode_batch(sentences, self.config.max_words)
         return tokens.to(self.device), lengths.to(self.device)
 
     def encode(self, tokens: Tensor, lengths: Tensor) -> Encoded:
@@ -112,6 +195,7 @@ class Parser(WordModelCheckpoint, nn.Module):
         if self.generator is None:
             raise ValueError("this parser has no generator (model.generator=false)")
         free = FreeMask(len(self.words), tokens.shape[1], device=tokens.device)
+        tokens = tokens.masked_fill(tokens >= len(self.words), UNK)  # words met at parse time
         return -self.generator.log_probs(enc, tokens, free).sum(-1)
 
     # ---- decoding ---------------------------------------------------------------------
