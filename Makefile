@@ -4,7 +4,7 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 
-.PHONY: install test run reproduce bench lint clean
+.PHONY: install install-ray test run reproduce bench lint clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -13,6 +13,10 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 install: $(STAMP)
+
+# Optional: collector.kind=ray (docs/scaling.md).
+install-ray: $(STAMP)
+	$(BIN)/pip install -e '.[ray]'
 
 # pytest exits 5 when it collects nothing: say so loudly rather than pass silently or fail.
 test: $(STAMP)

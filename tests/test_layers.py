@@ -130,3 +130,17 @@ def test_an_upward_import_is_caught():
     [(_, name)] = imported_modules("def f():\n    from ..trainer.common import setup\n",
                                    "ltl_torchrl.models.planner", False)
     assert RANK[layer_of(name)] > RANK[layer_of("ltl_torchrl.models.planner")]
+
+
+def test_no_private_name_is_imported_across_modules():
+    """A leading underscore means "this module only": ``from ltl_torchrl.x import _y`` anywhere
+    in the package is a violation (a package's ``__init__`` re-exporting its own is not)."""
+    found = []
+    for path in sorted(PACKAGE_DIR.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and (node.level or (node.module or "")
+                                                     .startswith(PACKAGE)):
+                found += [f"{module_name(path)}:{node.lineno} imports {a.name}"
+                          for a in node.names
+                          if a.name.startswith("_") and not a.name.startswith("__")]
+    assert not found, "private names imported across modules:\n" + "\n".join(found)

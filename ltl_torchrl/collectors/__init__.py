@@ -1,5 +1,5 @@
 """Collectors: one factory from one process to distributed runs."""
 
-from .factory import KINDS, CollectorConfig, make_collector
+from .factory import KINDS, CollectorConfig, CollectorError, make_collector
 
-__all__ = ["KINDS", "CollectorConfig", "make_collector"]
+__all__ = ["KINDS", "CollectorConfig", "CollectorError", "make_collector"]

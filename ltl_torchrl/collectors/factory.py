@@ -26,7 +26,7 @@ import functools
 import os
 import socket
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -82,6 +82,10 @@ class CollectorConfig:
             if self.sync and self.frames_per_batch % self.num_workers:
                 raise ValueError(f"collector.frames_per_batch={self.frames_per_batch} must be a "
                                  f"multiple of collector.num_workers={self.num_workers}")
+
+
+class CollectorError(RuntimeError):
+    """A collector that cannot start: a missing optional extra, a worker dead at start."""
 
 
 def free_port() -> int:
@@ -157,16 +161,24 @@ class SeededDistributedCollector(DistributedCollector):
 
 def make_collector(
     cfg: CollectorConfig,
-    create_env_fn: Callable[[], Any],
+    create_env_fn: Callable[[], Any] | Sequence[Callable[[], Any]],
     policy: Callable,
     **kwargs: Any,
 ):
     """Build the TorchRL collector ``cfg.kind`` names; ``kwargs`` go to it unchanged.
 
-    ``create_env_fn`` must be picklable (a top-level function or ``functools.partial``) for
-    every kind but ``single``: worker processes are started with ``spawn``.
+    ``create_env_fn`` is one constructor (or, for ``single``, an env) or one per worker. It
+    must be picklable (a top-level function or ``functools.partial``) for every kind but
+    ``single``: worker processes are started with ``spawn`` and build their envs themselves.
     """
     cfg.check()
+    if isinstance(create_env_fn, Sequence):
+        if cfg.kind == "single" or len(create_env_fn) != cfg.num_workers:
+            raise ValueError(f"{len(create_env_fn)} env constructors for collector.kind="
+                             f"{cfg.kind} with num_workers={cfg.num_workers}")
+        env_fns = list(create_env_fn)
+    else:
+        env_fns = [create_env_fn] * cfg.num_workers
     common = dict(
         frames_per_batch=cfg.frames_per_batch,
         total_frames=cfg.total_frames,
@@ -176,14 +188,18 @@ def make_collector(
         return Collector(create_env_fn, policy, device=cfg.device, **common)
     if cfg.kind in ("multisync", "multiasync"):
         cls = MultiSyncCollector if cfg.kind == "multisync" else MultiAsyncCollector
-        return cls([create_env_fn] * cfg.num_workers, policy, device=cfg.device, **common)
+        try:
+            return cls(env_fns, policy, device=cfg.device, **common)
+        except RuntimeError as err:  # a worker died building its env: its traceback is above
+            raise CollectorError(f"collector.kind={cfg.kind}: a worker failed to start (see "
+                                 f"its traceback above): {str(err).splitlines()[0]}") from err
     if cfg.loopback:
         for key, value in LOOPBACK.items():
             os.environ.setdefault(key, value)
     if cfg.kind == "distributed":
         tcp_port = cfg.tcp_port or os.environ.get("TCP_PORT") or free_port()
         return SeededDistributedCollector(
-            [create_env_fn] * cfg.num_workers,
+            env_fns,
             policy,
             collector_class=Collector,
             sync=cfg.sync,
@@ -198,16 +214,15 @@ def make_collector(
         import ray  # noqa: F401
         from torchrl.collectors.distributed import RayCollector
     except ImportError as err:
-        raise ImportError(
-            "collector.kind=ray needs the 'ray' extra: pip install -e '.[ray]'"
-        ) from err
+        raise CollectorError("collector.kind=ray needs Ray, an optional extra: make install-ray "
+                             "(pip install -e '.[ray]')") from err
     ray_init = {"include_dashboard": False, **cfg.ray_init}
     if cfg.loopback:
         ray_init.setdefault("_node_ip_address", "127.0.0.1")
     if common["total_frames"] < 0:  # RayCollector, too, yields nothing for total_frames=-1
         common["total_frames"] = sys.maxsize
     return RayCollector(
-        [create_env_fn] * cfg.num_workers,
+        env_fns,
         policy,
         collector_class=Collector,
         sync=cfg.sync,

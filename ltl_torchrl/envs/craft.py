@@ -192,7 +192,7 @@ class CraftEnv(EnvBase):
         """The :class:`~ltl_torchrl.envs.world.World` of ``td["world"]``, rows flattened."""
         node = td.get("world")
         n = td.batch_size.numel()
-        return W.World(*(_rows(node.get(k), n, td.batch_dims) for k in WORLD_KEYS))
+        return W.World(*(flat_rows(node.get(k), n, td.batch_dims) for k in WORLD_KEYS))
 
     def _to_tensordict(
         self,
@@ -230,7 +230,8 @@ class CraftEnv(EnvBase):
         after a reset); none without ``memory``."""
         if not self.memory:
             return {}
-        seen = None if td is None else _rows(td.get("seen"), td.batch_size.numel(), td.batch_dims)
+        seen = None if td is None else flat_rows(td.get("seen"), td.batch_size.numel(),
+                                                 td.batch_dims)
         seen = W.see(world.agent, seen)
         return {"seen": seen, "memory": W.recall(world.grid, world.agent, seen)}
 
@@ -373,7 +374,7 @@ class CraftEnv(EnvBase):
         for key, x in extra.items():
             old = tensordict.get(key, None)
             base_extra[key] = (
-                x.new_zeros(n, *x.shape[1:]) if old is None else _rows(old, n, len(batch))
+                x.new_zeros(n, *x.shape[1:]) if old is None else flat_rows(old, n, len(batch))
             )
 
         def merge(b: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
@@ -404,7 +405,7 @@ class CraftEnv(EnvBase):
         return mask
 
 
-def _rows(x: torch.Tensor, n: int, batch_dims: int) -> torch.Tensor:
+def flat_rows(x: torch.Tensor, n: int, batch_dims: int) -> torch.Tensor:
     """Flatten the batch dims of ``x`` into one leading dim of size ``n``."""
     if batch_dims == 1:
         return x

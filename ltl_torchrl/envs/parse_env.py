@@ -172,6 +172,8 @@ class ParseEnv(EnvBase):
         shuffle (bool): commands come in a fresh random order every pass (default ``True``;
             ``False``: in order, cyclically). ``reset(td)`` with a ``command`` entry picks them.
         seed (int): seed of the command order and of :meth:`rand_action`.
+        commands: the command indices this env draws (default all): a collector worker's
+            shard, so that the workers of one epoch see every command once between them.
 
     Keys (``*B`` the batch shape, ``V = len(vocab)``):
 
@@ -204,7 +206,8 @@ class ParseEnv(EnvBase):
     def __init__(self, tokens: Sequence[Sequence[int]], rewards: FormulaRewards | Scorer, *,
                  vocab: Vocabulary | None = None, max_len: int = 20,
                  batch_size: int | Sequence[int] = (), shuffle: bool = True,
-                 seed: int | None = None, device: torch.device | str | None = None):
+                 seed: int | None = None, device: torch.device | str | None = None,
+                 commands: Sequence[int] | None = None):
         if isinstance(batch_size, int):
             batch_size = (batch_size,)
         super().__init__(device=device, batch_size=torch.Size(batch_size))
@@ -219,6 +222,11 @@ class ParseEnv(EnvBase):
         for i, t in enumerate(tokens):
             self.tokens[i, : len(t)] = torch.as_tensor(t, dtype=torch.int64)
         self.lengths = torch.tensor([len(t) for t in tokens], dtype=torch.int64)
+        self.pool = torch.arange(len(tokens)) if commands is None else torch.tensor(
+            sorted(set(commands)), dtype=torch.int64)
+        if not len(self.pool) or not 0 <= int(self.pool.min()) <= int(self.pool.max()) < len(
+                tokens):
+            raise ValueError(f"commands must be a non-empty subset of 0..{len(tokens) - 1}")
         self._order, self._cursor = torch.empty(0, dtype=torch.int64), 0
         self._decoded: dict[tuple[int, ...], Formula | None] = {}
         self._make_specs(int(self.tokens.max()) + 1)
@@ -248,13 +256,14 @@ class ParseEnv(EnvBase):
 
     # ---- commands ---------------------------------------------------------------------
     def draw_commands(self, n: int) -> torch.Tensor:
-        """``[n]`` command indices: the next ones of the current pass (a new order each pass)."""
+        """``[n]`` command indices of ``pool``: the next ones of the current pass (a new order
+        each pass)."""
         out = []
         while len(out) < n:
             if self._cursor >= len(self._order):
-                C = self.num_commands
-                self._order = (torch.randperm(C, generator=self._generator) if self.shuffle
-                               else torch.arange(C))
+                C = len(self.pool)
+                self._order = self.pool[torch.randperm(C, generator=self._generator)
+                                        if self.shuffle else torch.arange(C)]
                 self._cursor = 0
             take = self._order[self._cursor: self._cursor + n - len(out)]
             self._cursor += len(take)
@@ -295,7 +304,7 @@ class ParseEnv(EnvBase):
             command = given.reshape(batch).to(torch.int64)
         else:
             fresh = self.draw_commands(groups).reshape(groups, *([1] * max(len(batch) - 1, 0)))
-            command = fresh.expand(groups, *batch[1:]).reshape(batch)
+            command = fresh.expand(groups, *batch[1:]).reshape(batch).contiguous()
             if reset is not None and given is not None:  # keep rows that are not reset
                 command = torch.where(reset.reshape(batch), command, given.reshape(batch))
         out = self._observe(command, batch)
@@ -338,3 +347,12 @@ class ParseEnv(EnvBase):
         ids = random_formulas(self.mask, max(batch.numel(), 1), self._generator)
         tensordict.set("action", ids[: batch.numel()].reshape(*batch, -1).to(self.device))
         return tensordict
+
+
+def worker_parse_env(seed: int, tokens: Sequence[Sequence[int]], rewards: FormulaRewards | Scorer,
+                     **kwargs) -> ParseEnv:
+    """A collector worker's :class:`ParseEnv`, built in the worker process from the picklable
+    ``functools.partial(worker_parse_env, ...)``; ``seed`` also seeds the worker's torch RNG,
+    which the policy samples from."""
+    torch.manual_seed(seed)
+    return ParseEnv(tokens, rewards, seed=seed, **kwargs)

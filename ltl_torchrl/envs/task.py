@@ -13,7 +13,7 @@ from tensordict import TensorDictBase
 from torchrl.data.tensor_specs import Unbounded
 
 from ltl_torchrl.envs import world as W
-from ltl_torchrl.envs.craft import CraftEnv, _rows
+from ltl_torchrl.envs.craft import CraftEnv, flat_rows
 from ltl_torchrl.envs.maps import Map
 from ltl_torchrl.ltl import DFA, Formula, ground
 from ltl_torchrl.ltl.symbols import BASE_ATOMS, ITEMS, LANDMARKS
@@ -250,8 +250,8 @@ class CraftTaskEnv(CraftEnv):
         n, nb = tensordict.batch_size.numel(), tensordict.batch_dims
         prev_world = self.world_from_tensordict(tensordict)
         world, obs = W.step(prev_world, self._action_rows(tensordict))
-        formula_id = _rows(tensordict.get("formula_id"), n, nb)
-        prev_state = _rows(tensordict.get("dfa_state"), n, nb)
+        formula_id = flat_rows(tensordict.get("formula_id"), n, nb)
+        prev_state = flat_rows(tensordict.get("dfa_state"), n, nb)
         state = self._table.step(prev_state, self._table.letters(formula_id, obs.propositions))
         success, dead = self._table.accepting[state], self._table.dead[state]
         timeout = world.steps >= self.horizon
@@ -300,7 +300,7 @@ class CraftTaskEnv(CraftEnv):
                 [self.register(f) for f in formulas], dtype=torch.int64, device=self._world_device
             )
         elif given_ids:
-            formula_id = _rows(tensordict.get("formula_id"), n, len(batch))
+            formula_id = flat_rows(tensordict.get("formula_id"), n, len(batch))
             formula_id = formula_id if rows is None else formula_id.index_select(0, rows)
         else:
             formula_id = self._draw_ids(k)

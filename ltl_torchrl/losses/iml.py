@@ -14,7 +14,10 @@ weighted rows of :meth:`PseudoGold.replay_buffer` (``J = J_IML + α J_GEN``). We
 - ``"uniform"`` — β = 0 meritocratic weighting (Guu et al. 2017): the command's weight 1
   split equally over its ``size`` best formulas;
 - ``"reward"`` — split in proportion to the rewards;
-- ``"best"`` — the best-ranked formula only (classic IML's single pseudo-gold).
+- ``"best"`` — the best-ranked formula only (classic IML's single pseudo-gold);
+- ``"marginal"`` — uniform weights, trained by marginal likelihood
+  (``SupervisedLoss(marginal=True)``): among formulas the reward ties, the parser keeps the
+  ones its other commands support.
 
 :func:`edit_round` adds a local search to the sampling: the one-edit neighbours of each
 command's best formula (``ltl.neighbours``) that accept its demonstrations, the ``top`` best
@@ -48,7 +51,7 @@ from ltl_torchrl.envs.parse_env import FormulaRewards
 from ltl_torchrl.ltl import Formula, Vocabulary, parse
 from ltl_torchrl.models.describer import Describer
 
-WEIGHTINGS = ("uniform", "reward", "best")
+WEIGHTINGS = ("uniform", "reward", "best", "marginal")
 #: ``score(commands, formulas, rewards) -> one rank per pair`` (higher is better)
 Score = Callable[[list[int], list[Formula], list[float]], Sequence[float] | torch.Tensor]
 #: ``prior(commands, formulas) -> one value per pair`` (higher is tried first)

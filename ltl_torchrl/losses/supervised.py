@@ -3,7 +3,8 @@
 - :class:`SupervisedLoss`: ``J_SUP = -1/B Σ_b log p(z_b | x_b)`` on the true formulas
   (teacher forcing through the masked decoder), plus ``α · J_GEN`` when ``gen_coeff > 0``;
   with a ``weight`` entry, ``-Σ_b w_b log p(z_b | x_b) / Σ_b w_b`` (IML on pseudo-gold
-  formulas, ``losses.iml``).
+  formulas, ``losses.iml``), or with ``marginal=True`` the marginal likelihood of each
+  sentence's weighted set, ``-1/B Σ_b log Σ_m w_bm p(z_bm | x_b)``.
 - :class:`GeneratorLoss`: ``J_GEN = -1/B Σ_b log p(x_b | x_b)`` alone, to add to any other
   objective (REINFORCE: ``J_RL + α J_GEN``; IML: ``J_IML + J_GEN``).
 
@@ -77,6 +78,9 @@ class SupervisedLoss(GeneratorLoss):
         gen_coeff: weight α of ``J_GEN`` (0 disables the generator term).
         max_len: the decoding budget the targets are scored under (default the parser's);
             a target longer than it has probability 0 and raises.
+        marginal: with ``target [B, M, L]``, maximise ``log Σ_m w_m p(z_m | x)`` (MML: the
+            gradient weights each formula by its posterior within the set, so the model may
+            settle on the formulas its other sentences support) instead of ``Σ_m w_m log p``.
     """
 
     @dataclass
@@ -89,9 +93,10 @@ class SupervisedLoss(GeneratorLoss):
     default_keys = _AcceptedKeys
     out_keys = ["loss_parser", "loss_gen"]
 
-    def __init__(self, parser: Parser, gen_coeff: float = 0.0, max_len: int | None = None):
+    def __init__(self, parser: Parser, gen_coeff: float = 0.0, max_len: int | None = None,
+                 marginal: bool = False):
         super().__init__(parser, gen_coeff)
-        self.max_len = max_len
+        self.max_len, self.marginal = max_len, marginal
         self._tensor_keys = self._AcceptedKeys()
 
     @property
@@ -111,8 +116,13 @@ class SupervisedLoss(GeneratorLoss):
             raise ValueError("a target formula is not valid under the decoding mask "
                              f"(longer than max_len={self.max_len or self.parser.config.max_len}?)")
         weight = td.get(self.tensor_keys.weight, None)
-        loss = -logp.mean() if weight is None else -(weight * logp).sum() / weight.sum().clamp_min(
-            1e-12)
+        if weight is None:
+            loss = -logp.mean()
+        elif self.marginal and logp.dim() == 2:
+            w = weight / weight.sum(-1, keepdim=True).clamp_min(1e-12)
+            loss = -torch.logsumexp(logp + w.log(), dim=-1).mean()
+        else:
+            loss = -(weight * logp).sum() / weight.sum().clamp_min(1e-12)
         out = TensorDict(loss_parser=loss, nll=-logp.detach().mean())
         if self.gen_coeff > 0 and self.parser.generator is not None:
             out["loss_gen"] = self.gen_loss(enc, td.get(self.tensor_keys.tokens))

@@ -102,7 +102,7 @@ MEMORY_DIM = W.N_CHANNELS * W.MEMORY * W.MEMORY  # 1352: CraftEnv(memory=True)'s
 HIDDEN_KEY = "planner_hidden"
 OUT_KEY = "planner_out"
 EMBED_KEY = "planner_embedding"
-_TREE_FIELDS = ("op", "children", "parent", "height", "num_nodes")
+TREE_FIELDS = ("op", "children", "parent", "height", "num_nodes")
 
 
 def flatten_observation(window: Tensor, inventory: Tensor, facing: Tensor,
@@ -519,7 +519,7 @@ class CompositionalPlanner(nn.Module):
         n_rows, t_len = obs.shape[:2]
         if is_init is not None:
             is_init = is_init.reshape(n_rows, t_len)
-        fields = [tree[f] for f in _TREE_FIELDS]
+        fields = [tree[f] for f in TREE_FIELDS]
         embs, hs, os_ = [], [], []
         w = self.per_type()
         sched = None
@@ -548,7 +548,7 @@ class CompositionalPlanner(nn.Module):
 
         ``obs [N, D]``, ``tree`` the ``"formula"`` fields ``[N, ...]``; see :meth:`step`.
         """
-        sched = self.schedule(*(tree[f] for f in _TREE_FIELDS))
+        sched = self.schedule(*(tree[f] for f in TREE_FIELDS))
         emb, hidden, out = self.step(obs, sched, hidden, out, is_init)
         logits, value = self.heads(emb)
         return logits, value, hidden, out
@@ -582,7 +582,7 @@ class PlannerTrunk(TensorDictModuleBase):
         self.max_nodes = max_nodes
         self._recurrent_mode = default_recurrent_mode
         memory = [MEMORY_KEY] if net.uses_memory else []
-        self.in_keys = [*OBS_KEYS, *memory, *((FORMULA_KEY, f) for f in _TREE_FIELDS),
+        self.in_keys = [*OBS_KEYS, *memory, *((FORMULA_KEY, f) for f in TREE_FIELDS),
                         HIDDEN_KEY, OUT_KEY, "is_init"]
         self.out_keys = [EMBED_KEY, ("next", HIDDEN_KEY), ("next", OUT_KEY)]
 
@@ -620,7 +620,7 @@ class PlannerTrunk(TensorDictModuleBase):
 
         obs = flatten_observation(*(get(k) for k in OBS_KEYS),
                                   get(MEMORY_KEY) if self.net.uses_memory else None)
-        tree = {f: get((FORMULA_KEY, f)) for f in _TREE_FIELDS}
+        tree = {f: get((FORMULA_KEY, f)) for f in TREE_FIELDS}
         hidden, out, is_init = get(HIDDEN_KEY), get(OUT_KEY), get("is_init")
         if hidden is not None and is_init is None:
             raise KeyError("PlannerTrunk needs 'is_init' (add torchrl.envs.InitTracker to the env)")
@@ -628,7 +628,7 @@ class PlannerTrunk(TensorDictModuleBase):
 
     def _forward_step(self, td: TensorDictBase) -> TensorDictBase:
         obs, tree, hidden, out, is_init = self._inputs(td, lead=1)
-        sched = self.net.schedule(*(tree[f] for f in _TREE_FIELDS))
+        sched = self.net.schedule(*(tree[f] for f in TREE_FIELDS))
         emb, hidden, out = self.net.step(obs, sched, hidden, out, is_init)
         b = td.batch_size
         td.set(EMBED_KEY, emb.reshape(*b, -1))

@@ -34,9 +34,9 @@ from ltl_torchrl.envs.task import CraftTaskEnv
 from ltl_torchrl.ltl import DFA, Formula, ground, parse
 from ltl_torchrl.ltl.symbols import CLOSER, PROPOSITIONS
 from ltl_torchrl.models.planner import (
-    _TREE_FIELDS,
     MEMORY_KEY,
     OBS_KEYS,
+    TREE_FIELDS,
     CompositionalPlanner,
     flatten_observation,
 )
@@ -78,7 +78,7 @@ def _layout(maps: Sequence[Map | Mapping | str], device) -> tuple[Tensor, Tensor
 def _trees(net: CompositionalPlanner, formulas: list[Formula], max_nodes: int | None):
     m = max_nodes or max(f.size for f in formulas)
     td = tree_tensors(formulas, m, device=net.device)[FORMULA_KEY]
-    return {k: td[k] for k in _TREE_FIELDS}
+    return {k: td[k] for k in TREE_FIELDS}
 
 
 def replay_observations(grid: Tensor, agent: Tensor, facing: Tensor, actions: Tensor,
@@ -103,7 +103,7 @@ def teacher_forced(net: CompositionalPlanner, obs: Tensor, tree: Mapping[str, Te
     ``[N, T, D]`` from a zero state, each row under one formula (tree fields ``[N, ...]``);
     ``net.actor`` / ``net.critic`` read them."""
     n, t_len = obs.shape[:2]
-    tree = {k: tree[k].unsqueeze(1).expand(n, t_len, *tree[k].shape[1:]) for k in _TREE_FIELDS}
+    tree = {k: tree[k].unsqueeze(1).expand(n, t_len, *tree[k].shape[1:]) for k in TREE_FIELDS}
     return net.unroll(obs, tree, return_states=False)[0]
 
 
@@ -190,7 +190,7 @@ def rollout(planner: nn.Module, formulas: Sequence[Formula | str],
     lengths = torch.zeros(n, dtype=torch.int64, device=dev)
     props, acts, logps = [td["propositions"]], [], []
     tree = _trees(net, forms, max_nodes)
-    sched = net.schedule(*(tree[k] for k in _TREE_FIELDS))
+    sched = net.schedule(*(tree[k] for k in TREE_FIELDS))
     hidden = out = None
     with torch.no_grad():
         for _ in range(horizon):

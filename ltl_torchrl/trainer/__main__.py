@@ -14,11 +14,13 @@ import sys
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from ltl_torchrl.collectors import CollectorError
 from ltl_torchrl.trainer.checkpoint import CheckpointError
 from ltl_torchrl.trainer.common import CONFIG_DIR, ConfigError
 from ltl_torchrl.trainer.stages import STAGES, run_stage
 
-USER_ERRORS = (ConfigError, CheckpointError, ValueError, FileNotFoundError, KeyError)
+USER_ERRORS = (ConfigError, CheckpointError, CollectorError, ValueError, FileNotFoundError,
+               KeyError)
 
 __all__ = ["STAGES", "cli", "main", "run_stage"]
 

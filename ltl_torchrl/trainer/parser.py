@@ -97,7 +97,7 @@ class WeakConfig:
     gen_warmup: int = 0  # α of J_GEN grows linearly from 0 over this many epochs (0: constant)
     baseline: str = "mean"  # reinforce: mean (leave-one-out over the K samples) | learned
     memory: int = 4  # iml: pseudo-gold formulas kept per command
-    weighting: str = "uniform"  # iml: uniform (β = 0) | reward | best
+    weighting: str = "uniform"  # iml: uniform (β = 0) | reward | best | marginal (MML)
     fit_passes: int = 4  # iml: passes over the memory after each exploration round
     describe: float = 0.0  # iml: λ, rank the memory by log R + λ log p(x | z) (0: by R)
     memory_keep: int = 0  # iml: formulas ranked per command, the `memory` best trained (0: memory)
@@ -136,7 +136,8 @@ class Config:
     logger: LoggerConfig = field(default_factory=LoggerConfig)
 
 
-def _splits(cfg: Config, need_formula: bool) -> tuple[list[Command], list[Command]]:
+def load_splits(cfg: Config, need_formula: bool) -> tuple[list[Command], list[Command]]:
+    """The train and validation commands of ``cfg.data.dir`` (``need_formula``: required)."""
     d = repo_path(cfg.data.dir)
     train, val = (load_commands(require_file(d / f"{s}.jsonl", f"{s} split"), need_formula)
                   for s in ("train", "val"))
@@ -162,7 +163,9 @@ class _Run:
         self.resumed: dict | None = None
         if cfg.run.resume and self.last.is_file():
             state = load_checkpoint(self.last, kind=f"{cfg.method}-train")
-            if state["train_config"] != _arch(cfg):
+            saved = state["train_config"]  # runs from before model.embeddings fine-tuned
+            saved["model"] = {"embeddings": "finetune", **saved["model"]}
+            if saved != _arch(cfg):
                 raise ConfigError(f"{self.last} was made with another model/data config; "
                                   "use another run.name or run.resume=false")
             self.resumed = state
@@ -226,10 +229,10 @@ def minibatch_epoch(rb: ReplayBuffer, steps: int, loss_fn: Callable, optim, para
     return sums
 
 
-def _fit(cfg: Config, model, train_epoch: Callable[[int, torch.optim.Optimizer], dict],
-         validate: Callable[[], dict], key: Callable[[dict], tuple], state=None,
-         params: list | None = None, show: Callable[[Loggers, int], object] | None = None
-         ) -> dict:
+def fit_epochs(cfg: Config, model, train_epoch: Callable[[int, torch.optim.Optimizer], dict],
+               validate: Callable[[], dict], key: Callable[[dict], tuple], state=None,
+               params: list | None = None, show: Callable[[Loggers, int], object] | None = None
+               ) -> dict:
     """The shared epoch loop: ``train_epoch(epoch, optim)``, validation, selection of the best
     epoch (exported to ``run.export``), logs and a resumable checkpoint every epoch.
 
@@ -325,7 +328,7 @@ def formula_dataset(parser: Parser, commands: Sequence[Command], max_len: int) -
     return TensorDict(tokens=tokens, length=length, target=target, batch_size=[len(commands)])
 
 
-def _trim(batch: TensorDict, **keys: str) -> TensorDict:
+def trim_padding(batch: TensorDict, **keys: str) -> TensorDict:
     """Cut padding: ``tokens`` to the longest ``length``, each of ``keys`` to its last non-PAD."""
     out = batch.clone(False)
     out.set("tokens", batch["tokens"][:, : int(batch["length"].max())])
@@ -358,15 +361,15 @@ def train_supervised(cfg: Config) -> dict:
 
     Selection: the epoch with the best validation (Exact, Exec), greedy decoding.
     """
-    train, val = _splits(cfg, need_formula=True)
+    train, val = load_splits(cfg, need_formula=True)
     parser = Parser(WordVocab.build(c.sentence for c in train), cfg.model)
     print(parser.init_embeddings())
     data = formula_dataset(parser, train, cfg.model.max_len)
     loss = SupervisedLoss(parser, cfg.loss.gen_coeff, max_len=cfg.model.max_len)
     print(f"parser: {sum(p.numel() for p in parser.parameters()):,} parameters, "
           f"{len(parser.words)} words, {len(train)} train / {len(val)} val commands")
-    return _fit(cfg, parser, _dataset_epochs(cfg, parser, data,
-                                             lambda b: loss(_trim(b, target="target"))),
+    return fit_epochs(cfg, parser, _dataset_epochs(cfg, parser, data,
+                                             lambda b: loss(trim_padding(b, target="target"))),
                 lambda: parser_val_metrics(parser, val),
                 lambda m: (m["exact"], m["exec"]))
 
@@ -400,19 +403,19 @@ def train_seq2seq(cfg: Config) -> dict:
 
     Selection: the epoch with the best validation Plan.
     """
-    train, val = _splits(cfg, need_formula=True)
+    train, val = load_splits(cfg, need_formula=True)
     agent = Seq2SeqAgent(WordVocab.build(c.sentence for c in train), cfg.seq2seq)
     print(agent.init_embeddings())
     data = demo_dataset(agent, train)
 
     def loss(b: TensorDict) -> dict:
-        b = _trim(b)
+        b = trim_padding(b)
         h = int(b["n_actions"].max())
         return {"loss_nll": agent.nll(b["tokens"], b["length"],
                                       (b["grid"], b["agent"], b["facing"]),
                                       b["actions"][:, :h], b["n_actions"])}
 
-    return _fit(cfg, agent, _dataset_epochs(cfg, agent, data, loss),
+    return fit_epochs(cfg, agent, _dataset_epochs(cfg, agent, data, loss),
                 lambda: seq2seq_plan(agent, val),
                 lambda m: (m["plan"],))
 

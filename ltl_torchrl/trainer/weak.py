@@ -8,6 +8,9 @@ else sees them. One collector (``collectors.make_collector``) runs the parser's
 (:class:`~ltl_torchrl.envs.parse_env.FormulaRewards` with the planner's
 :class:`~ltl_torchrl.models.reward.PlannerScorer`: acceptance of every demonstration, then
 the planner's mean likelihood of the demonstrated actions; cached per (command, formula)).
+On worker processes (``collector.kind`` other than ``single``) each worker builds its env
+over its share of the commands (:func:`parse_envs`), and the weights and the sampling
+schedule (:class:`~ltl_torchrl.models.sampling.ScheduledActor`) reach it after every update.
 
 - ``reinforce``: each batch is one step of ``J_RL + α J_GEN``
   (:class:`~ltl_torchrl.losses.reinforce.ParserReinforce`);
@@ -50,7 +53,7 @@ from tensordict import TensorDict
 from ltl_torchrl.collectors import make_collector
 from ltl_torchrl.data import Command
 from ltl_torchrl.data.demonstrators import DEMONSTRATORS, MaxEntScorer, RationalScorer
-from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv
+from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv, worker_parse_env
 from ltl_torchrl.losses import SupervisedLoss
 from ltl_torchrl.losses.iml import WEIGHTINGS, DescriberLoss, Prior, PseudoGold, edit_round
 from ltl_torchrl.losses.reinforce import BASELINES, ParserReinforce
@@ -65,20 +68,20 @@ from ltl_torchrl.models import (
     make_parser_actor,
 )
 from ltl_torchrl.models.describer import Describer
-from ltl_torchrl.models.parser import set_sampling
 from ltl_torchrl.models.reward import PlannerScorer
+from ltl_torchrl.models.sampling import ScheduledActor
 from ltl_torchrl.trainer.checkpoint import CheckpointError
 from ltl_torchrl.trainer.common import ConfigError, repo_path, require_file
 from ltl_torchrl.trainer.loggers import log_executions
 from ltl_torchrl.trainer.parser import (
     Config,
     WeakConfig,
-    _fit,
-    _splits,
-    _trim,
+    fit_epochs,
+    load_splits,
     minibatch_epoch,
     optimizer_step,
     parser_val_metrics,
+    trim_padding,
 )
 from ltl_torchrl.trainer.progress import bar
 
@@ -127,6 +130,29 @@ def check(cfg: Config) -> None:
     if w.memory_keep and w.memory_keep < w.memory:
         raise ConfigError(f"weak.memory_keep must be 0 or >= weak.memory={w.memory}, got "
                           f"{w.memory_keep}")
+    workers = collector_workers(cfg)
+    if w.commands % workers:
+        raise ConfigError(f"weak.commands={w.commands} must be a multiple of "
+                          f"collector.num_workers={workers} (each worker parses its share)")
+
+
+def collector_workers(cfg: Config) -> int:
+    """Processes that explore: 1 for ``collector.kind=single``."""
+    return 1 if cfg.collector.kind == "single" else cfg.collector.num_workers
+
+
+def parse_envs(cfg: Config, env: ParseEnv, tokens: Sequence[Sequence[int]],
+               rewards: FormulaRewards) -> ParseEnv | list[functools.partial]:
+    """What the collector runs: ``env`` itself in this process, or one constructor per worker,
+    each exploring every ``W``-th command (``weak.commands / W`` commands per batch)."""
+    n = collector_workers(cfg)
+    if cfg.collector.kind == "single":
+        return env
+    shape = [cfg.weak.commands // n, cfg.weak.samples]
+    return [functools.partial(worker_parse_env, cfg.seed + 1 + i, tokens, rewards, vocab=env.vocab,
+                              max_len=env.max_len, batch_size=shape,
+                              commands=range(i, len(tokens), n))
+            for i in range(n)]
 
 
 def without_formulas(commands: Sequence[Command]) -> list[Command]:
@@ -176,7 +202,7 @@ def make_rewards(commands: Sequence[Command], planner: CompositionalPlanner | No
 
 
 def show_executions(parser: Parser, planner: CompositionalPlanner, commands: Sequence[Command]):
-    """``show(logger, step)`` for ``_fit``: the planner's execution of the parser's greedy
+    """``show(logger, step)`` for ``fit_epochs``: the planner's execution of the parser's greedy
     parse of the first ``VIDEO_COMMANDS`` commands, each on its first demonstration's map."""
     shown = list(commands[:VIDEO_COMMANDS])
     sentences, maps = [c.sentence for c in shown], [c.demos[0].map for c in shown]
@@ -258,7 +284,7 @@ class _State:
 def train(cfg: Config) -> dict:
     """Weak supervision, ``cfg.method`` ∈ {reinforce, iml} (module docstring)."""
     check(cfg)
-    train_cmds, val = _splits(cfg, need_formula=False)
+    train_cmds, val = load_splits(cfg, need_formula=False)
     train_cmds = without_formulas(train_cmds)
     w = cfg.weak
     parser = Parser(WordVocab.build(c.sentence for c in train_cmds), cfg.model)
@@ -269,14 +295,20 @@ def train(cfg: Config) -> dict:
                                                 cfg.model.max_words)
     ids = [t[:n].tolist() for t, n in zip(tokens, lengths.tolist(), strict=True)]
     env = ParseEnv(ids, rewards, vocab=parser.formulas, max_len=cfg.model.max_len,
-                   batch_size=[w.commands, w.samples], seed=cfg.seed)
-    actor = make_parser_actor(parser, cfg.model.max_len, w.epsilon, budget=w.budget_start,
-                              return_log_prob=False)
+                   batch_size=[w.commands, w.samples], seed=cfg.seed)  # workers: decodes only
+    actor = make_parser_actor(parser, cfg.model.max_len, return_log_prob=False)
+    sampler = ScheduledActor(actor, w.epsilon, w.budget_start)
     with warnings.catch_warnings():  # the parser needs no InitTracker (no recurrent state)
         warnings.filterwarnings("ignore", message="The env passed to Collector is missing")
         collector = make_collector(dataclasses.replace(
-            cfg.collector, total_frames=-1, frames_per_batch=w.commands * w.samples), env, actor)
+            cfg.collector, total_frames=-1, frames_per_batch=w.commands * w.samples),
+            parse_envs(cfg, env, ids, rewards), sampler)
     batches = iter(collector)
+
+    def sync() -> None:
+        """Send the new weights and schedule to the workers (in-process: nothing to send)."""
+        if cfg.collector.kind != "single":
+            collector.update_policy_weights_()
     per_round = math.ceil(len(train_cmds) / w.commands)
     print(f"parser: {sum(p.numel() for p in parser.parameters()):,} parameters, "
           f"{len(parser.words)} words, {len(train_cmds)} train / {len(val)} val commands; "
@@ -294,7 +326,8 @@ def train(cfg: Config) -> dict:
         params = parser_params + list(loss.critic.parameters())
     else:
         loss, memory = None, PseudoGold(w.memory, w.memory_keep or w.memory)
-        iml_loss = SupervisedLoss(parser, cfg.loss.gen_coeff, max_len=cfg.model.max_len)
+        iml_loss = SupervisedLoss(parser, cfg.loss.gen_coeff, max_len=cfg.model.max_len,
+                                  marginal=w.weighting == "marginal")
         params = parser_params
     describer = rank = prior = None
     if w.describe > 0:
@@ -309,7 +342,8 @@ def train(cfg: Config) -> dict:
 
     def train_epoch(epoch: int, optim) -> dict[str, float]:
         s = schedule(cfg, epoch)
-        set_sampling(actor, epsilon=s["epsilon"], budget=int(s["budget"]))
+        sampler.set_schedule(epsilon=s["epsilon"], budget=int(s["budget"]))
+        sync()
         sums: dict[str, float] = {}
 
         def add(d: dict[str, float], n: int) -> None:
@@ -324,17 +358,19 @@ def train(cfg: Config) -> dict:
                 return
             steps = math.ceil(len(rb) / cfg.optim.batch_size)
             for _ in bar(range(w.fit_passes), f"epoch {epoch + 1}: fit", w.fit_passes, "pass"):
-                add(minibatch_epoch(rb, steps, lambda b: loss_fn(_trim(b, target="target")),
+                add(minibatch_epoch(rb, steps, lambda b: loss_fn(trim_padding(b, target="target")),
                                     optim, fit_params, cfg.optim.grad_clip), w.fit_passes)
 
         t0 = time.monotonic()
         for _ in bar(range(per_round), f"epoch {epoch + 1}: explore", per_round, "batch"):
             batch = next(batches)
+            batch = batch.reshape(-1, *batch.shape[-2:])  # workers: [W, B / W, K, 1] -> [B, K, 1]
             add(explore(batch), per_round)
             if loss is not None:
                 if loss.gen is not None:
                     loss.gen.gen_coeff = s["gen_coeff"]
                 add(optimizer_step(optim, params, loss(batch), cfg.optim.grad_clip), per_round)
+                sync()
             else:
                 commands = batch["command"].reshape(-1).tolist()
                 memory.update(commands, env.formulas(batch["action"]),
@@ -366,7 +402,7 @@ def train(cfg: Config) -> dict:
 
     state = _State(env, memory, loss, describer)
     try:
-        return _fit(cfg, parser, train_epoch,
+        return fit_epochs(cfg, parser, train_epoch,
                     lambda: parser_val_metrics(parser, val, rewards=val_rewards),
                     lambda m: (m["exec"], m["reward"])[:: 1 if w.select == "exec" else -1],
                     state=state, params=params,

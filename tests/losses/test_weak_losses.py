@@ -110,6 +110,41 @@ def test_pseudo_gold_replay_buffer_rows_and_weighted_loss():
     assert grouped == pytest.approx(loss(flat)["loss_parser"].item(), rel=1e-5)
 
 
+def test_marginal_loss_is_the_log_of_the_summed_probabilities():
+    """``marginal=True`` is ``-log Σ_m w_m p(z_m | x)``: training puts the mass on the set, in
+    any split (the weighted log-likelihood splits it by the weights)."""
+    fs = [parse("F apple"), parse("G apple")]
+
+    def fit(marginal: bool) -> torch.Tensor:
+        torch.manual_seed(0)
+        parser = Parser(WordVocab.build(["get the apple"]), TINY)
+        tokens, length = parser.tokenize(["get the apple"])
+        target = torch.tensor([[parser.formulas.encode(f) + [0] * (7 - f.size - 1) for f in fs]])
+        batch = TensorDict(tokens=tokens, length=length, target=target,
+                           weight=torch.tensor([[0.5, 0.5]]), batch_size=[1])
+
+        def probs() -> torch.Tensor:
+            one = SupervisedLoss(parser, max_len=6)
+            return torch.stack([(-one(TensorDict(tokens=tokens, length=length,
+                                                 target=target[:, m], batch_size=[1]))
+                                 ["loss_parser"]).exp() for m in range(2)]).detach()
+
+        loss = SupervisedLoss(parser, max_len=6, marginal=marginal)
+        if marginal:
+            assert loss(batch)["loss_parser"].item() == pytest.approx(
+                -torch.log(0.5 * probs().sum()).item(), rel=1e-5)
+        optim = torch.optim.Adam(parser.parameters(), lr=1e-2)
+        for _ in range(60):
+            optim.zero_grad()
+            loss(batch)["loss_parser"].backward()
+            optim.step()
+        return probs()
+
+    marginal, weighted = fit(True), fit(False)
+    assert marginal.sum() > 0.9, marginal
+    assert weighted.min() > 0.3 and weighted.sum() > 0.9, weighted
+
+
 def test_formula_distribution_budget_caps_sampled_length_and_pads():
     parser = Parser(WordVocab.build(["get the apple"]), TINY)
     env = ParseEnv([parser.words.encode("get the apple")], FormulaRewards([[[set()]]]),

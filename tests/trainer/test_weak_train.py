@@ -6,43 +6,20 @@ import json
 
 import pytest
 import torch
+from _weak_tiny import TINY_COMMANDS, cfg, write_tiny_commands
 
 from ltl_torchrl.data import generate, write_commands
 from ltl_torchrl.trainer.__main__ import run_stage
-from ltl_torchrl.trainer.common import REPO_ROOT, ConfigError, run_tag
+from ltl_torchrl.trainer.common import ConfigError, run_tag
 from ltl_torchrl.trainer.weak import schedule, without_formulas
 
-PLANNER = REPO_ROOT / "checkpoints" / "planner.pt"
-TINY = dict(emb_dim=16, enc_hidden=32, dec_hidden=64, dec_emb=16, attn_dim=32, glove=False,
-            dropout=0.0, max_len=12)
-N = 12
+N = TINY_COMMANDS
 
 
 @pytest.fixture(scope="module")
 def data_dir(tmp_path_factory):
     """N guarantee/safety-sized commands, 2 demos each; train = val (can the reward teach?)."""
-    d = tmp_path_factory.mktemp("weak")
-    ds = generate(num_commands=40, demos=2, seed=1)
-    commands = sorted((c for split in ds.splits.values() for c in split),
-                      key=lambda c: (len(c.formula), c.id))[:N]
-    for split in ("train", "val", "test"):
-        write_commands(d / f"{split}.jsonl", commands)
-    return d
-
-
-def cfg(data_dir, out, name, **over):
-    base = {
-        "method": "iml", "data": {"dir": str(data_dir)}, "model": TINY,
-        "optim": {"epochs": 8, "batch_size": 16, "lr": 1e-2},
-        "loss": {"gen_coeff": 0.1},
-        "weak": {"planner": str(PLANNER), "samples": 16, "commands": 4, "budget_start": 4,
-                 "budget_every": 2},
-        "run": {"root": str(out), "name": name, "export": str(out / f"{name}.pt")},
-        "logger": {"wandb": False},
-    }
-    for k, v in over.items():
-        base[k] = {**base.get(k, {}), **v} if isinstance(v, dict) else v
-    return base
+    return write_tiny_commands(tmp_path_factory.mktemp("weak"))
 
 
 @pytest.mark.parametrize("method, weak", [
@@ -261,6 +238,6 @@ def test_make_run_trains_the_recipe_of_the_released_weak_parser():
     parser = pipeline.stage_configs(validate(pipe, pipeline.Config, "pipeline"))[1]
     a = dataclasses.asdict(validate(parser, Config, "parser"))
     b = dataclasses.asdict(validate(release, Config, "parser"))
-    for cfg in (a, b):
-        cfg["weak"].pop("planner"), cfg["run"].pop("name"), cfg["run"].pop("export")
+    for c in (a, b):
+        c["weak"].pop("planner"), c["run"].pop("name"), c["run"].pop("export")
     assert a == b and a["weak"]["reward"] == "rational"
