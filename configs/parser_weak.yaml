@@ -14,7 +14,7 @@ model:                      # smaller than the supervised parser: weak supervisi
   dec_hidden: 128
   attn_dim: 64
   generator: true           # J_GEN: false for the "RL" / "IML" rows
-  embeddings: finetune      # the released weak parsers' (frozen: untested for weak supervision)
+  embeddings: finetune      # the released weak parsers' (frozen: one open seed, docs/parser.md)
 
 optim:
   lr: 2.0e-3

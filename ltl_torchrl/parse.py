@@ -118,7 +118,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for f, score in result.nbest:
             print(f"  {score:9.4f}  {f}")
         return _execute(result, args) if args.execute else 0
-    except (CheckpointError, ValueError, KeyError, OSError) as err:
+    except (CheckpointError, ValueError, KeyError, OSError, ImportError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
 

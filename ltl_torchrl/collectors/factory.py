@@ -190,9 +190,10 @@ def make_collector(
         cls = MultiSyncCollector if cfg.kind == "multisync" else MultiAsyncCollector
         try:
             return cls(env_fns, policy, device=cfg.device, **common)
-        except RuntimeError as err:  # a worker died building its env: its traceback is above
-            raise CollectorError(f"collector.kind={cfg.kind}: a worker failed to start (see "
-                                 f"its traceback above): {str(err).splitlines()[0]}") from err
+        except Exception as err:  # torchrl re-raises a worker's error, its traceback inside
+            first = next((ln for ln in str(err).splitlines() if ln.strip()), repr(err))
+            raise CollectorError(f"collector.kind={cfg.kind}: a worker failed to start: "
+                                 f"{type(err).__name__}: {first.strip()}") from err
     if cfg.loopback:
         for key, value in LOOPBACK.items():
             os.environ.setdefault(key, value)

@@ -173,7 +173,8 @@ class ParseEnv(EnvBase):
             ``False``: in order, cyclically). ``reset(td)`` with a ``command`` entry picks them.
         seed (int): seed of the command order and of :meth:`rand_action`.
         commands: the command indices this env draws (default all): a collector worker's
-            shard, so that the workers of one epoch see every command once between them.
+            shard, so that the workers of one epoch see every command at least once between
+            them.
 
     Keys (``*B`` the batch shape, ``V = len(vocab)``):
 

@@ -78,7 +78,9 @@ class ParserConfig:
         if self.embeddings not in ("finetune", "frozen"):
             raise ValueError(f"model.embeddings must be finetune or frozen, got "
                              f"{self.embeddings!r}")
-        if self.embeddings == "frozen" and self.glove and self.emb_dim != DIM:
+        if not self.glove:  # no vectors to freeze: the embeddings train (recorded so)
+            self.embeddings = "finetune"
+        if self.embeddings == "frozen" and self.emb_dim != DIM:
             raise ValueError(f"model.embeddings=frozen reads the 50-d GloVe vectors: "
                              f"model.emb_dim must be 50, got {self.emb_dim}")
 

@@ -15,12 +15,13 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from ltl_torchrl.collectors import CollectorError
+from ltl_torchrl.models.glove import GloveMissing
 from ltl_torchrl.trainer.checkpoint import CheckpointError
 from ltl_torchrl.trainer.common import CONFIG_DIR, ConfigError
 from ltl_torchrl.trainer.stages import STAGES, run_stage
 
-USER_ERRORS = (ConfigError, CheckpointError, CollectorError, ValueError, FileNotFoundError,
-               KeyError)
+USER_ERRORS = (ConfigError, CheckpointError, CollectorError, GloveMissing, ValueError,
+               FileNotFoundError, KeyError)
 
 __all__ = ["STAGES", "cli", "main", "run_stage"]
 

@@ -130,6 +130,11 @@ def check(cfg: Config) -> None:
     if w.memory_keep and w.memory_keep < w.memory:
         raise ConfigError(f"weak.memory_keep must be 0 or >= weak.memory={w.memory}, got "
                           f"{w.memory_keep}")
+    if cfg.collector.kind == "multiasync" or (
+            cfg.collector.kind in ("distributed", "ray") and not cfg.collector.sync):
+        raise ConfigError(f"collector.kind={cfg.collector.kind} with stale batches: weak "
+                          "training updates after every batch; use single, multisync, or "
+                          "distributed / ray with collector.sync=true")
     workers = collector_workers(cfg)
     if w.commands % workers:
         raise ConfigError(f"weak.commands={w.commands} must be a multiple of "
@@ -144,13 +149,14 @@ def collector_workers(cfg: Config) -> int:
 def parse_envs(cfg: Config, env: ParseEnv, tokens: Sequence[Sequence[int]],
                rewards: FormulaRewards) -> ParseEnv | list[functools.partial]:
     """What the collector runs: ``env`` itself in this process, or one constructor per worker,
-    each exploring every ``W``-th command (``weak.commands / W`` commands per batch)."""
+    each exploring every ``W``-th command (``weak.commands / W`` commands per batch), seeded
+    ``1000 * seed + 1 + i`` (no two runs' workers alike)."""
     n = collector_workers(cfg)
     if cfg.collector.kind == "single":
         return env
     shape = [cfg.weak.commands // n, cfg.weak.samples]
-    return [functools.partial(worker_parse_env, cfg.seed + 1 + i, tokens, rewards, vocab=env.vocab,
-                              max_len=env.max_len, batch_size=shape,
+    return [functools.partial(worker_parse_env, 1000 * cfg.seed + 1 + i, tokens, rewards,
+                              vocab=env.vocab, max_len=env.max_len, batch_size=shape,
                               commands=range(i, len(tokens), n))
             for i in range(n)]
 
@@ -286,6 +292,9 @@ def train(cfg: Config) -> dict:
     check(cfg)
     train_cmds, val = load_splits(cfg, need_formula=False)
     train_cmds = without_formulas(train_cmds)
+    if len(train_cmds) < collector_workers(cfg):
+        raise ConfigError(f"{len(train_cmds)} training commands for "
+                          f"collector.num_workers={collector_workers(cfg)}: each needs one")
     w = cfg.weak
     parser = Parser(WordVocab.build(c.sentence for c in train_cmds), cfg.model)
     print(parser.init_embeddings())

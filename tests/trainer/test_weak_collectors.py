@@ -47,11 +47,26 @@ def test_weak_training_learns_on_two_workers(data_dir, tmp_path, kind, method):
     assert (tmp_path / f"{kind}-{method}.pt").is_file()
 
 
-def test_commands_must_split_evenly_over_the_workers(data_dir, tmp_path):
-    with pytest.raises(ConfigError, match="weak.commands=4 must be a multiple of "
-                                          "collector.num_workers=3"):
-        run_stage("parser", cfg(data_dir, tmp_path, "uneven",
-                                collector={"kind": "multisync", "num_workers": 3}))
+@pytest.mark.parametrize("collector, message", [
+    ({"kind": "multisync", "num_workers": 3},
+     "weak.commands=4 must be a multiple of collector.num_workers=3"),
+    ({"kind": "multiasync"}, "stale batches"),
+    ({"kind": "distributed", "sync": False}, "stale batches"),
+])
+def test_bad_worker_settings_fail_before_any_worker_starts(data_dir, tmp_path, collector,
+                                                           message):
+    with pytest.raises(ConfigError, match=message):
+        run_stage("parser", cfg(data_dir, tmp_path, "bad", collector=collector))
+
+
+def test_a_worker_that_fails_to_start_is_one_collector_error():
+    parser = Parser(WordVocab.build(["get the apple"]), SMALL)
+    broken = functools.partial(ParseEnv, [[]], FormulaRewards([[[set()]]]))  # no token ids
+    sampler = ScheduledActor(make_parser_actor(parser, max_len=8, return_log_prob=False))
+    with pytest.raises(CollectorError, match=r"a worker failed to start: ValueError: every "
+                                             r"command needs at least one token id"):
+        make_collector(CollectorConfig(kind="multisync", num_workers=2, frames_per_batch=8),
+                       [broken, broken], sampler)
 
 
 def _train_towards(parser: Parser, formula: str, steps: int = 60) -> None:
