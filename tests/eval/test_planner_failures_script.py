@@ -1,23 +1,12 @@
 """``scripts/planner_failures.py``: what the window hides, and the first-step bound (1 when the
 goal is in view, below 1 when a grounded ``G p`` must guess where ``p`` is)."""
 
-import importlib.util
-from pathlib import Path
-
 import torch
+from _scripts import load_script
 
 from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.ltl import ground, parse
 from ltl_torchrl.ltl.symbols import BASE_ATOMS
-
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "planner_failures.py"
-
-
-def load_script():
-    spec = importlib.util.spec_from_file_location("planner_failures", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def bound(script, text, m, samples=40):
@@ -29,7 +18,7 @@ def bound(script, text, m, samples=40):
 
 
 def test_hidden_means_a_named_object_outside_the_window():
-    script = load_script()
+    script = load_script("planner_failures")
     maps = [Map(agent=(3, 3), objects={"apple": (1, 1), "tree": (6, 6)}),
             Map(agent=(0, 0), objects={"apple": (2, 2), "tree": (6, 6)})]
     grid, agent, _ = maps_to_layout(maps)
@@ -47,7 +36,7 @@ def test_hidden_means_a_named_object_outside_the_window():
 
 
 def test_first_step_bound_is_one_in_view_and_below_one_for_a_guess():
-    script = load_script()
+    script = load_script("planner_failures")
     in_view = Map(agent=(3, 3), facing="down", objects={"apple": (1, 3)})
     assert bound(script, "F apple", in_view) == 1.0
     # G apple: every step must get closer to the apple; from the corner with the apple out of

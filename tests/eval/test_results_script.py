@@ -2,10 +2,9 @@
 trained" for missing checkpoints), its numbers equal an independent ``evaluate`` call, the
 learning curve of a weak run directory is plotted, and a missing split is one clear error."""
 
-import importlib.util
-from pathlib import Path
 
 import pytest
+from _scripts import load_script
 from PIL import Image
 
 from ltl_torchrl.data import generate, load_commands, write_commands
@@ -14,17 +13,10 @@ from ltl_torchrl.models import CompositionalPlanner, load_parser, load_planner
 from ltl_torchrl.models.planner import PlannerConfig, save_planner
 from ltl_torchrl.trainer.stages import run_stage
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "results.py"
 TINY = dict(emb_dim=16, enc_hidden=32, dec_hidden=64, dec_emb=16, attn_dim=32, glove=False,
             dropout=0.0)
 N = 12  # commands
 
-
-def load_script():
-    spec = importlib.util.spec_from_file_location("results_script", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +51,7 @@ def setup(tmp_path_factory):
 def test_results_markdown_rows_and_numbers(setup, capsys):
     tmp, ckpt, planner = setup
     out = tmp / "docs" / "results.md"
-    script = load_script()
+    script = load_script("results")
     assert script.main(["--out", str(out), "--planner", str(planner), "--splits", "machine",
                         "--checkpoints", str(ckpt), "--data", str(tmp / "data"),
                         "--runs", str(tmp / "runs")]) == 0
@@ -109,7 +101,7 @@ def test_results_markdown_rows_and_numbers(setup, capsys):
 
 def test_missing_split_is_one_error(setup, capsys, tmp_path):
     tmp, ckpt, planner = setup
-    script = load_script()
+    script = load_script("results")
     assert script.main(["--out", str(tmp_path / "r.md"), "--planner", str(planner),
                         "--splits", "machine,open", "--quick", "3", "--checkpoints", str(ckpt),
                         "--data", str(tmp / "data")]) == 2

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from _scripts import load_script
 from tensordict import TensorDict
 
 from ltl_torchrl.data import generate, write_commands
@@ -25,12 +26,6 @@ TINY = dict(embeddings="frozen", enc_hidden=32, dec_hidden=64, dec_emb=16, attn_
             dropout=0.0, generator=False)
 N, STEPS = 16, 60  # commands, full-batch Adam steps (fits them all; 40 steps do not)
 
-
-def load_script():
-    spec = importlib.util.spec_from_file_location("unseen_words", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(scope="module")
@@ -53,10 +48,10 @@ def tiny():
     return p.eval(), commands
 
 
-@pytest.mark.skipif(not all((REPO / f).is_file() for f in load_script().TRAIN),
+@pytest.mark.skipif(not all((REPO / f).is_file() for f in load_script("unseen_words").TRAIN),
                     reason="data/machine or data/open not generated")
 def test_the_table_is_unseen_in_training_and_known_to_glove(tmp_path):
-    script = load_script()
+    script = load_script("unseen_words")
     script.check_table()
     first = generate(num_commands=4, demos=1, seed=0).splits["train"][0]
     write_commands(tmp_path / "train.jsonl", [replace(first, sentence="catch the apple")])
@@ -65,7 +60,7 @@ def test_the_table_is_unseen_in_training_and_known_to_glove(tmp_path):
 
 
 def test_each_variant_replaces_one_word_deterministically():
-    script = load_script()
+    script = load_script("unseen_words")
     rows = script.variants(["take the apple and take the pear", "always go to the tree"])
     assert rows == script.variants(["take the apple and take the pear", "always go to the tree"])
     assert (0, "take", "catch", "catch the apple and take the pear") in rows
@@ -75,13 +70,13 @@ def test_each_variant_replaces_one_word_deterministically():
 
 def test_a_tiny_frozen_parser_keeps_its_parse_under_unseen_synonyms(tiny):
     parser, commands = tiny
-    out = load_script().measure(parser, commands, beam=2)
+    out = load_script("unseen_words").measure(parser, commands, beam=2)
     n, unchanged, _ = out["all"]
     assert out["original"][2] >= 90 and n > 3 * len(commands)
     assert unchanged >= 75, out  # 93.5 when written
 
 
-@pytest.mark.skipif(not all((REPO / f).is_file() for f in load_script().TRAIN),
+@pytest.mark.skipif(not all((REPO / f).is_file() for f in load_script("unseen_words").TRAIN),
                     reason="data/machine or data/open not generated")
 def test_the_command_line_prints_a_row_per_replaced_word(tiny, tmp_path):
     parser, commands = tiny
