@@ -26,7 +26,7 @@ import torch
 from ltl_torchrl.collectors import CollectorConfig, make_collector
 from ltl_torchrl.data import load_commands
 from ltl_torchrl.data.demonstrators import RationalScorer
-from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv
+from ltl_torchrl.envs.parse_env import FormulaRewards, worker_parse_env
 from ltl_torchrl.losses.a2c import A2CConfig, PlannerA2C
 from ltl_torchrl.models import Parser, ParserConfig, WordVocab, load_planner, make_parser_actor
 from ltl_torchrl.models.planner import make_planner_actor_critic
@@ -45,8 +45,8 @@ def parse_setup(data: str, workers: int):
     rewards = FormulaRewards([[d.trace for d in c.demos] for c in commands],
                              RationalScorer([c.demos for c in commands]), early_factor=0.01)
     ids = [parser.words.encode(c.sentence) for c in commands]
-    envs = [functools.partial(ParseEnv, ids, rewards, vocab=parser.formulas, max_len=20,
-                              batch_size=[COMMANDS // workers, SAMPLES], seed=i,
+    envs = [functools.partial(worker_parse_env, i, ids, rewards, vocab=parser.formulas, max_len=20,
+                              batch_size=[COMMANDS // workers, SAMPLES],
                               commands=range(i, len(ids), workers)) for i in range(workers)]
     sampler = ScheduledActor(make_parser_actor(parser, 20, return_log_prob=False), 0.15, 11)
     return envs, sampler, COMMANDS * SAMPLES

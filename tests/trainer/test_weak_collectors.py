@@ -16,7 +16,9 @@ from ltl_torchrl.ltl import parse
 from ltl_torchrl.models import Parser, ParserConfig, WordVocab, make_parser_actor
 from ltl_torchrl.models.sampling import ScheduledActor
 from ltl_torchrl.trainer.__main__ import run_stage
-from ltl_torchrl.trainer.common import ConfigError
+from ltl_torchrl.trainer.common import ConfigError, validate
+from ltl_torchrl.trainer.parser import Config
+from ltl_torchrl.trainer.weak import parse_envs
 
 SMALL = ParserConfig(emb_dim=16, enc_hidden=32, dec_hidden=64, dec_emb=16, attn_dim=32,
                      glove=False, dropout=0.0, max_len=8)
@@ -67,6 +69,22 @@ def test_a_worker_that_fails_to_start_is_one_collector_error():
                                              r"command needs at least one token id"):
         make_collector(CollectorConfig(kind="multisync", num_workers=2, frames_per_batch=8),
                        [broken, broken], sampler)
+
+
+def test_each_worker_explores_its_share_of_the_commands(data_dir, tmp_path):
+    config = validate(cfg(data_dir, tmp_path, "shares", collector={"kind": "multisync",
+                                                                   "num_workers": 2}),
+                      Config, "parser")
+    tokens = [[5, 2]] * 7
+    rewards = FormulaRewards([[[set()]]] * 7)
+    local = ParseEnv(tokens, rewards, batch_size=[4, 16], seed=0)
+    envs = [fn() for fn in parse_envs(config, local, tokens, rewards)]
+    assert [e.batch_size for e in envs] == [torch.Size([2, 16])] * 2  # weak.commands=4 / 2
+    shares = [set(e.pool.tolist()) for e in envs]
+    assert shares == [{0, 2, 4, 6}, {1, 3, 5}]  # disjoint, together every command
+    assert set(envs[0].draw_commands(4).tolist()) == shares[0]  # a pass covers the share
+    single = validate(cfg(data_dir, tmp_path, "one"), Config, "parser")
+    assert parse_envs(single, local, tokens, rewards) is local
 
 
 def _train_towards(parser: Parser, formula: str, steps: int = 60) -> None:
