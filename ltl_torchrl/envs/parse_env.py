@@ -259,6 +259,7 @@ class ParseEnv(EnvBase):
     def draw_commands(self, n: int) -> torch.Tensor:
         """``[n]`` command indices of ``pool``: the next ones of the current pass (a new order
         each pass)."""
+        self._before_draw = (self._order.clone(), self._cursor, self._generator.get_state())
         out = []
         while len(out) < n:
             if self._cursor >= len(self._order):
@@ -339,6 +340,19 @@ class ParseEnv(EnvBase):
         self._generator = torch.Generator()
         self._generator.manual_seed(int(seed) if seed is not None else 0)
         self._order, self._cursor = torch.empty(0, dtype=torch.int64), 0
+        self._before_draw = (self._order, 0, self._generator.get_state())
+
+    def state_dict(self) -> dict:
+        """Where the command stream stood before its latest draw — the batch a collector holds
+        ready — so that a resumed run loads it, resets its collector and draws that batch
+        again (``trainer.weak``)."""
+        order, cursor, generator = self._before_draw
+        return {"order": order.clone(), "cursor": cursor, "generator": generator.clone()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self._order, self._cursor = state["order"].clone(), int(state["cursor"])
+        self._generator.set_state(state["generator"])
+        self._before_draw = (self._order.clone(), self._cursor, self._generator.get_state())
 
     def rand_action(self, tensordict: TensorDictBase | None = None) -> TensorDictBase:
         """Uniformly drawn *valid* formulas (a valid token uniformly at every step)."""

@@ -265,17 +265,18 @@ def mine_round(memory: PseudoGold, rewards: FormulaRewards, cfg: Config, rank=No
 
 class _State:
     """Resumable extra state: the pseudo-gold memory, the learned baseline, the describer, the
-    env's RNG."""
+    env's command stream; loading it resets the collector, which draws the batch it held."""
 
     def __init__(self, env: ParseEnv, memory: PseudoGold | None, loss: ParserReinforce | None,
-                 describer: Describer | None):
+                 describer: Describer | None, collector):
         self.env, self.memory, self.loss, self.describer = env, memory, loss, describer
+        self.collector = collector
 
     def state_dict(self) -> dict:
         return {"memory": self.memory.state_dict() if self.memory else None,
                 "baseline": self.loss.critic.state_dict() if self.loss else None,
                 "describer": self.describer.state_dict() if self.describer else None,
-                "env_rng": self.env._generator.get_state()}
+                "env": self.env.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
         if self.memory is not None and state.get("memory"):
@@ -284,7 +285,8 @@ class _State:
             self.loss.critic.load_state_dict(state["baseline"])
         if self.describer is not None and state.get("describer"):
             self.describer.load_state_dict(state["describer"])
-        self.env._generator.set_state(state["env_rng"])
+        self.env.load_state_dict(state["env"])
+        self.collector.reset()
 
 
 def train(cfg: Config) -> dict:
@@ -409,7 +411,7 @@ def train(cfg: Config) -> dict:
         add({"reward_cache": float(len(rewards.cache))}, 1)
         return sums
 
-    state = _State(env, memory, loss, describer)
+    state = _State(env, memory, loss, describer, collector)
     try:
         return fit_epochs(cfg, parser, train_epoch,
                     lambda: parser_val_metrics(parser, val, rewards=val_rewards),

@@ -137,6 +137,23 @@ def test_rerun_resumes_with_the_memory(data_dir, tmp_path, capsys):
     assert minutes[0] < minutes[1] < minutes[2]
 
 
+@pytest.mark.parametrize("method", ["iml", "reinforce"])
+def test_a_resumed_run_ends_where_an_uninterrupted_one_does(data_dir, tmp_path, method):
+    """5 commands a batch over 12: every epoch ends inside a pass over the commands, whose
+    place (and the batch the collector holds ready) the checkpoint keeps."""
+    over = dict(method=method, weak={"commands": 5}, optim={"epochs": 3})
+    straight = run_stage("parser", cfg(data_dir, tmp_path, "straight", **over))
+    run_stage("parser", cfg(data_dir, tmp_path, "killed", **{**over, "optim": {"epochs": 2}}))
+    resumed = run_stage("parser", cfg(data_dir, tmp_path, "killed", **over))
+    drop = ("time/epoch_s", "time/train_min", "train/explore_s", "train/fit_s",
+            "train/reward_cache")  # timings, and the reward cache's size (not checkpointed)
+    assert [{k: v for k, v in h.items() if k not in drop} for h in resumed["history"]] == \
+        [{k: v for k, v in h.items() if k not in drop} for h in straight["history"]]
+    a, b = (torch.load(tmp_path / f"{n}.pt", weights_only=False)["state_dict"]
+            for n in ("straight", "killed"))
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
 @pytest.mark.parametrize("over, message", [
     (dict(weak={"reward": "bleu"}), "weak.reward"),
     (dict(weak={"early_factor": -1}), "weak.early_factor"),
