@@ -9,8 +9,9 @@ else sees them. One collector (``collectors.make_collector``) runs the parser's
 :class:`~ltl_torchrl.models.reward.PlannerScorer`: acceptance of every demonstration, then
 the planner's mean likelihood of the demonstrated actions; cached per (command, formula)).
 On worker processes (``collector.kind`` other than ``single``) each worker builds its env
-over its share of the commands (:func:`parse_envs`), and the weights and the sampling
-schedule (:class:`~ltl_torchrl.models.sampling.ScheduledActor`) reach it after every update.
+over its share of the commands (:func:`~ltl_torchrl.trainer.weak_workers.parse_envs`); the
+weights and the sampling schedule (:class:`~ltl_torchrl.models.sampling.ScheduledActor`)
+reach it after every update.
 
 - ``reinforce``: each batch is one step of ``J_RL + α J_GEN``
   (:class:`~ltl_torchrl.losses.reinforce.ParserReinforce`);
@@ -53,7 +54,7 @@ from tensordict import TensorDict
 from ltl_torchrl.collectors import make_collector
 from ltl_torchrl.data import Command
 from ltl_torchrl.data.demonstrators import DEMONSTRATORS, MaxEntScorer, RationalScorer
-from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv, worker_parse_env
+from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv
 from ltl_torchrl.losses import SupervisedLoss
 from ltl_torchrl.losses.iml import WEIGHTINGS, DescriberLoss, Prior, PseudoGold, edit_round
 from ltl_torchrl.losses.reinforce import BASELINES, ParserReinforce
@@ -84,6 +85,7 @@ from ltl_torchrl.trainer.parser import (
     trim_padding,
 )
 from ltl_torchrl.trainer.progress import bar
+from ltl_torchrl.trainer.weak_workers import collector_workers, parse_envs
 
 REWARDS = ("planner", "accept", *DEMONSTRATORS)
 SELECTIONS = ("exec", "reward")  # the validation metric that picks the exported epoch
@@ -139,26 +141,6 @@ def check(cfg: Config) -> None:
     if w.commands % workers:
         raise ConfigError(f"weak.commands={w.commands} must be a multiple of "
                           f"collector.num_workers={workers} (each worker parses its share)")
-
-
-def collector_workers(cfg: Config) -> int:
-    """Processes that explore: 1 for ``collector.kind=single``."""
-    return 1 if cfg.collector.kind == "single" else cfg.collector.num_workers
-
-
-def parse_envs(cfg: Config, env: ParseEnv, tokens: Sequence[Sequence[int]],
-               rewards: FormulaRewards) -> ParseEnv | list[functools.partial]:
-    """What the collector runs: ``env`` itself in this process, or one constructor per worker,
-    each exploring every ``W``-th command (``weak.commands / W`` commands per batch), seeded
-    ``1000 * seed + 1 + i`` (no two runs' workers alike)."""
-    n = collector_workers(cfg)
-    if cfg.collector.kind == "single":
-        return env
-    shape = [cfg.weak.commands // n, cfg.weak.samples]
-    return [functools.partial(worker_parse_env, 1000 * cfg.seed + 1 + i, tokens, rewards,
-                              vocab=env.vocab, max_len=env.max_len, batch_size=shape,
-                              commands=range(i, len(tokens), n))
-            for i in range(n)]
 
 
 def without_formulas(commands: Sequence[Command]) -> list[Command]:
@@ -268,7 +250,7 @@ class _State:
     env's command stream; loading it resets the collector, which draws the batch it held."""
 
     def __init__(self, env: ParseEnv, memory: PseudoGold | None, loss: ParserReinforce | None,
-                 describer: Describer | None, collector):
+                 describer: Describer | None, collector=None):
         self.env, self.memory, self.loss, self.describer = env, memory, loss, describer
         self.collector = collector
 
@@ -286,7 +268,8 @@ class _State:
         if self.describer is not None and state.get("describer"):
             self.describer.load_state_dict(state["describer"])
         self.env.load_state_dict(state["env"])
-        self.collector.reset()
+        if self.collector is not None:  # in-process: draw the held batch again
+            self.collector.reset()
 
 
 def train(cfg: Config) -> dict:
@@ -411,7 +394,8 @@ def train(cfg: Config) -> dict:
         add({"reward_cache": float(len(rewards.cache))}, 1)
         return sums
 
-    state = _State(env, memory, loss, describer, collector)
+    state = _State(env, memory, loss, describer,
+                   collector if cfg.collector.kind == "single" else None)
     try:
         return fit_epochs(cfg, parser, train_epoch,
                     lambda: parser_val_metrics(parser, val, rewards=val_rewards),

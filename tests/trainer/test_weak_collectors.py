@@ -18,7 +18,7 @@ from ltl_torchrl.models.sampling import ScheduledActor
 from ltl_torchrl.trainer.__main__ import run_stage
 from ltl_torchrl.trainer.common import ConfigError, validate
 from ltl_torchrl.trainer.parser import Config
-from ltl_torchrl.trainer.weak import parse_envs
+from ltl_torchrl.trainer.weak_workers import parse_envs
 
 SMALL = ParserConfig(emb_dim=16, enc_hidden=32, dec_hidden=64, dec_emb=16, attn_dim=32,
                      glove=False, dropout=0.0, max_len=8)
