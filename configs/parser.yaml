@@ -1,6 +1,6 @@
 # Parser stage (docs/spec.md §5):
 #   python -m ltl_torchrl.trainer --config-name parser [key=value ...]
-# Every key is checked against ltl_torchrl/trainer/parser.py:Config (unknown keys fail).
+# Every key is checked against ltl_torchrl/trainer/parser_config.py:Config (unknown keys fail).
 defaults:
   - hydra_defaults
   - _self_

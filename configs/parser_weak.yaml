@@ -2,7 +2,7 @@
 #   method=iml|reinforce  model.generator=true|false  [data.dir=data/open] [key=value ...]
 # Trains from (command, demonstrations) pairs and the committed planner only: the training
 # file's `formula` field is never read. Everything not set here comes from parser.yaml
-# (ltl_torchrl/trainer/parser.py:Config checks every key).
+# (ltl_torchrl/trainer/parser_config.py:Config checks every key).
 defaults:
   - parser
   - _self_
@@ -24,7 +24,7 @@ optim:
 loss:
   gen_coeff: 0.1            # α of J_GEN
 
-weak:                       # ltl_torchrl/trainer/parser.py:WeakConfig
+weak:                       # ltl_torchrl/trainer/parser_config.py:WeakConfig
   planner: checkpoints/planner-wide.pt  # the reward's planner of the committed weak parsers
                             #   (the paper-reward rows; checkpoints/planner.pt executes, Plan)
   reward: planner           # the demonstrator model of R(z, E): planner (the paper's) |
@@ -49,6 +49,8 @@ weak:                       # ltl_torchrl/trainer/parser.py:WeakConfig
   fit_passes: 4             # iml: passes over the memory per exploration round
   describe: 0.0             # iml: λ > 0 ranks the memory by log R + λ log p(x | z), p from a
                             #   describer fitted to the memory (docs/weak.md; 0: by R)
+  lexicon: 0.0              # iml: λ > 0 ranks the memory by log R + λ log p(x | z), p from a
+                            #   word-alignment lexicon fitted to the tied best formulas (0: by R)
   memory_keep: 0            # iml: accepted formulas kept per command for ranking (0: memory)
   edits: 0                  # iml: one-edit neighbours of each command's best formula that the
                             #   reward scores per epoch, ranked by its factors and the

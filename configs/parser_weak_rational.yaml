@@ -1,10 +1,11 @@
-# The released weakly supervised parser: checkpoints/parser-weak.pt (machine) and
-# checkpoints/parser-weak-open.pt (data.dir=data/open run.name=parser-weak-open), and the parser
-# that `make run` trains (docs/weak.md "Recipe"):
+# The released weakly supervised parser checkpoints/parser-weak.pt (machine), the parser that
+# `make run` trains, and without the lexicon (weak.lexicon=0 weak.weighting=uniform
+# weak.memory_keep=0 data.dir=data/open) checkpoints/parser-weak-open.pt (docs/weak.md "Recipe"):
 #   python -m ltl_torchrl.trainer --config-name parser_weak_rational [seed=0] [key=value ...]
 # IML + generator from the demonstrations only: the rational demonstrator's reward
 # (data/demonstrators.py), the memory seeded by specification mining (ltl/mining.py), the
-# exported epoch chosen by validation reward. The export stays in runs/: releasing is a copy.
+# reward's ties broken by a word-alignment lexicon (models/lexicon.py), the exported epoch
+# chosen by validation reward. The export stays in runs/: releasing is a copy.
 defaults:
   - parser_weak
   - _self_
@@ -13,6 +14,9 @@ weak:
   reward: rational          # R(z, E): the shortest-path demonstrator's likelihood
   early_factor: 0.01        # a formula that already holds before a demonstration ends: x 0.01
   mine: 16                  # mined formulas per command seeding the memory
+  memory_keep: 8            # accepted formulas kept per command (by reward) ...
+  lexicon: 1.0              # ... ordered by log R + log p(x | z) of the lexicon
+  weighting: best           # the parser trains on each command's first formula
   select: reward            # exported epoch: best validation reward
 
 run:

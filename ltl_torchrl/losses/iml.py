@@ -59,15 +59,19 @@ Prior = Callable[[list[int], list[Formula]], torch.Tensor]
 
 
 class PseudoGold:
-    """``command -> {formula: (reward, score)}``: the ``keep`` best-scored formulas of positive
-    reward each (``keep`` defaults to ``size``); the ``size`` best are the pseudo-gold."""
+    """``command -> {formula: (reward, score)}``: the ``keep`` best formulas of positive reward
+    each (``keep`` defaults to ``size``) by ``keep_by`` (``"score"``, or ``"reward"``: a score
+    then orders the memory without deciding what it keeps); the ``size`` best-scored are the
+    pseudo-gold."""
 
-    def __init__(self, size: int = 4, keep: int | None = None):
+    def __init__(self, size: int = 4, keep: int | None = None, keep_by: str = "score"):
         keep = size if keep is None else keep
         if size < 1 or keep < size:
             raise ValueError(f"the pseudo-gold memory needs 1 <= size <= keep, got size={size}, "
                              f"keep={keep}")
-        self.size, self.keep = size, keep
+        if keep_by not in ("score", "reward"):
+            raise ValueError(f"keep_by must be score or reward, got {keep_by!r}")
+        self.size, self.keep, self.keep_by = size, keep, keep_by
         self.memory: dict[int, dict[Formula, tuple[float, float]]] = {}
 
     def __len__(self) -> int:
@@ -98,8 +102,9 @@ class PseudoGold:
                 slot[f] = (r, s)
                 added += 1
                 continue
-            worst = min(slot, key=lambda g: slot[g][1])
-            if s > slot[worst][1]:
+            by = 1 if self.keep_by == "score" else 0  # the slot of (reward, score) that keeps
+            worst = min(slot, key=lambda g: slot[g][by])
+            if (r, s)[by] > slot[worst][by]:
                 del slot[worst]
                 slot[f] = (r, s)
                 added += 1
@@ -120,6 +125,12 @@ class PseudoGold:
         ranked = sorted(self.memory.get(command, {}).items(),
                         key=lambda fr: (-fr[1][1], -fr[1][0], str(fr[0])))
         return [(f, r) for f, (r, _) in ranked[:limit]]
+
+    def tied(self, command: int, rtol: float = 1e-6) -> list[Formula]:
+        """The command's remembered formulas whose reward ties its best (within ``rtol``)."""
+        slot = self.memory.get(command, {})
+        top = max((r for r, _ in slot.values()), default=0.0)
+        return [f for f, (r, _) in slot.items() if r >= top * (1 - rtol)]
 
     def rows(self, weighting: str = "uniform") -> list[tuple[int, Formula, float]]:
         """``(command, formula, weight)`` training rows from each command's ``size`` best;

@@ -28,7 +28,11 @@ reach it after every update.
   are rewarded and offered to the memory. With ``weak.mine`` m > 0, the memory starts from
   the m smallest formulas of a normal-form hypothesis space that each command's
   demonstrations first satisfy at their last step (:func:`~ltl_torchrl.ltl.mining.mine`;
-  specification mining from the traces alone), rewarded before the first fit.
+  specification mining from the traces alone), rewarded before the first fit. With
+  ``weak.lexicon`` λ > 0 a word-alignment :class:`~ltl_torchrl.models.lexicon.Lexicon` is
+  fitted by EM to each command's tied best formulas at the start of every epoch and before
+  each fit, and orders the memory by ``log R + λ log p(x | z)``; the memory then keeps
+  formulas by ``R`` alone (``trainer.weak_memory``).
 
 Schedules per epoch: the curriculum on the sampling budget (``budget_start`` tokens, +
 ``budget_step`` every ``budget_every`` epochs), ε from ``epsilon`` to ``epsilon_final``, α
@@ -48,7 +52,6 @@ import time
 import warnings
 from collections.abc import Sequence
 
-import torch
 from tensordict import TensorDict
 
 from ltl_torchrl.collectors import make_collector
@@ -56,11 +59,9 @@ from ltl_torchrl.data import Command
 from ltl_torchrl.data.demonstrators import DEMONSTRATORS, MaxEntScorer, RationalScorer
 from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv
 from ltl_torchrl.losses import SupervisedLoss
-from ltl_torchrl.losses.iml import WEIGHTINGS, DescriberLoss, Prior, PseudoGold, edit_round
+from ltl_torchrl.losses.iml import WEIGHTINGS, DescriberLoss, PseudoGold, edit_round
 from ltl_torchrl.losses.reinforce import BASELINES, ParserReinforce
-from ltl_torchrl.ltl import Formula, Vocabulary, neighbours
-from ltl_torchrl.ltl.mining import mine
-from ltl_torchrl.ltl.tokens import PAD
+from ltl_torchrl.ltl import neighbours
 from ltl_torchrl.models import (
     CompositionalPlanner,
     Parser,
@@ -69,22 +70,28 @@ from ltl_torchrl.models import (
     make_parser_actor,
 )
 from ltl_torchrl.models.describer import Describer
+from ltl_torchrl.models.lexicon import Lexicon
 from ltl_torchrl.models.reward import PlannerScorer
 from ltl_torchrl.models.sampling import ScheduledActor
 from ltl_torchrl.trainer.checkpoint import CheckpointError
 from ltl_torchrl.trainer.common import ConfigError, repo_path, require_file
 from ltl_torchrl.trainer.loggers import log_executions
-from ltl_torchrl.trainer.parser import (
-    Config,
-    WeakConfig,
+from ltl_torchrl.trainer.loop import (
     fit_epochs,
-    load_splits,
     minibatch_epoch,
     optimizer_step,
     parser_val_metrics,
     trim_padding,
 )
+from ltl_torchrl.trainer.parser_config import Config, WeakConfig, load_splits
 from ltl_torchrl.trainer.progress import bar
+from ltl_torchrl.trainer.weak_memory import (
+    describer_prior,
+    fit_lexicon,
+    lexicon_prior,
+    mine_round,
+    prior_rank,
+)
 from ltl_torchrl.trainer.weak_workers import collector_workers, parse_envs
 
 REWARDS = ("planner", "accept", *DEMONSTRATORS)
@@ -115,8 +122,14 @@ def check(cfg: Config) -> None:
         raise ConfigError("loss.gen_coeff > 0 needs model.generator=true (or set it to 0)")
     if w.describe < 0:
         raise ConfigError(f"weak.describe must be >= 0, got {w.describe}")
-    if w.describe > 0 and cfg.method != "iml":
-        raise ConfigError("weak.describe > 0 ranks the IML memory: it needs method=iml")
+    for key in ("describe", "lexicon"):
+        if getattr(w, key) > 0 and cfg.method != "iml":
+            raise ConfigError(f"weak.{key} > 0 ranks the IML memory: it needs method=iml")
+    if w.lexicon < 0:
+        raise ConfigError(f"weak.lexicon must be >= 0, got {w.lexicon}")
+    if w.describe > 0 and w.lexicon > 0:
+        raise ConfigError("weak.describe and weak.lexicon both rank the IML memory: set one "
+                          "to 0")
     if w.edits < 0:
         raise ConfigError(f"weak.edits must be >= 0, got {w.edits}")
     if w.mine < 0 or not 1 <= w.mine_terms <= 3:
@@ -198,53 +211,6 @@ def show_executions(parser: Parser, planner: CompositionalPlanner, commands: Seq
         logger, planner, parser.parse(sentences, mode="greedy"), maps, step, tag="val/exec")
 
 
-def describer_prior(describer: Describer, vocab: Vocabulary, tokens: torch.Tensor,
-                    max_len: int, chunk: int = 1024):
-    """``prior(commands, formulas)``: ``[N]`` ``log p(x | z)`` under the describer in eval
-    mode; ``tokens`` are the commands' word ids."""
-
-    @torch.no_grad()
-    def prior(commands: list[int], formulas: list[Formula]) -> torch.Tensor:
-        was = describer.training
-        describer.eval()
-        logp = []
-        try:
-            for j in range(0, len(formulas), chunk):
-                z = torch.as_tensor(vocab.encode_batch(formulas[j: j + chunk], max_len + 1))
-                x = tokens[commands[j: j + chunk]]
-                logp.append(describer.log_prob(z, x[:, : int((x != PAD).sum(-1).max())]))
-        finally:
-            describer.train(was)
-        return torch.cat(logp)
-
-    return prior
-
-
-def describer_rank(prior: Prior, lam: float):
-    """``score(commands, formulas, rewards)`` for :class:`PseudoGold`: ``log R + λ log p(x | z)``
-    of accepted formulas, ``log p`` from :func:`describer_prior`."""
-    return lambda commands, formulas, rewards: (torch.tensor(rewards).log()
-                                                + lam * prior(commands, formulas))
-
-
-def mine_round(memory: PseudoGold, rewards: FormulaRewards, cfg: Config, rank=None
-               ) -> dict[str, float]:
-    """Offer every command's ``weak.mine`` smallest mined formulas (``ltl.mine``: first
-    satisfied at the end of each of its demonstrations) to the memory, rewarded; counts for
-    the logs."""
-    cs: list[int] = []
-    fs: list[Formula] = []
-    for c, traces in enumerate(rewards.traces):
-        for f in mine(traces, max_terms=cfg.weak.mine_terms, limit=cfg.weak.mine,
-                      max_size=cfg.model.max_len):
-            cs.append(c)
-            fs.append(f)
-    print(f"mining: {len(fs)} formulas for {len(rewards.traces)} commands, scoring them",
-          flush=True)
-    added = memory.update(cs, fs, rewards(cs, fs), rank) if fs else 0
-    return {"mined": float(len(fs)), "mine_added": float(added)}
-
-
 class _State:
     """Resumable extra state: the pseudo-gold memory, the learned baseline, the describer, the
     env's command stream; loading it resets the collector, which draws the batch it held."""
@@ -319,7 +285,8 @@ def train(cfg: Config) -> dict:
         memory = None
         params = parser_params + list(loss.critic.parameters())
     else:
-        loss, memory = None, PseudoGold(w.memory, w.memory_keep or w.memory)
+        loss, memory = None, PseudoGold(w.memory, w.memory_keep or w.memory,
+                                        keep_by="reward" if w.lexicon else "score")
         iml_loss = SupervisedLoss(parser, cfg.loss.gen_coeff, max_len=cfg.model.max_len,
                                   marginal=w.weighting == "marginal")
         params = parser_params
@@ -328,8 +295,12 @@ def train(cfg: Config) -> dict:
         describer = Describer(len(parser.formulas), len(parser.words))
         describe_loss, describe_params = DescriberLoss(describer), list(describer.parameters())
         prior = describer_prior(describer, parser.formulas, tokens, cfg.model.max_len)
-        rank = describer_rank(prior, w.describe)
+        rank = prior_rank(prior, w.describe)
         params = params + describe_params
+    lexicon = Lexicon() if w.lexicon > 0 else None
+    if lexicon is not None:
+        prior = lexicon_prior(lexicon, ids)
+        rank = prior_rank(prior, w.lexicon)
     edit = functools.partial(neighbours, atoms=parser.formulas.atoms,
                              joins=[op for op in ("|", "&") if op in parser.formulas.index],
                              max_size=cfg.model.max_len, wraps=list(w.wraps))
@@ -339,6 +310,8 @@ def train(cfg: Config) -> dict:
         sampler.set_schedule(epsilon=s["epsilon"], budget=int(s["budget"]))
         sync()
         sums: dict[str, float] = {}
+        if lexicon is not None:  # as the last epoch left it (a resumed run has only the memory)
+            fit_lexicon(lexicon, memory, ids)
 
         def add(d: dict[str, float], n: int) -> None:
             for k, v in d.items():
@@ -384,6 +357,11 @@ def train(cfg: Config) -> dict:
                 t0 = time.monotonic()
                 add(edit_round(memory, edit, rewards, prior, w.edits, rank), 1)
                 sums["edit_s"] = time.monotonic() - t0
+            if lexicon is not None:  # the words break the reward's ties
+                t0 = time.monotonic()
+                fit_lexicon(lexicon, memory, ids)
+                memory.rescore(rank)
+                sums["lexicon_s"] = time.monotonic() - t0
             t0 = time.monotonic()
             iml_loss.gen_coeff = s["gen_coeff"]
             fit(iml_loss, parser_params)

@@ -7,7 +7,7 @@ import functools
 from collections.abc import Sequence
 
 from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv, worker_parse_env
-from ltl_torchrl.trainer.parser import Config
+from ltl_torchrl.trainer.parser_config import Config
 
 
 def collector_workers(cfg: Config) -> int:

@@ -179,6 +179,23 @@ def test_pseudo_gold_ranks_by_scores_keeps_a_pool_and_rescores():
         PseudoGold(size=4, keep=2)
 
 
+def test_a_memory_kept_by_reward_is_ordered_by_score_and_lists_its_ties():
+    m = PseudoGold(size=1, keep=2, keep_by="reward")
+    f = [parse(s) for s in ("F apple", "G apple", "G F apple", "apple")]
+    words = {"F apple": -3.0, "G apple": -1.0, "G F apple": 0.0, "apple": 5.0}
+    score = lambda cs, fs, rs: [words[str(x)] for x in fs]  # noqa: E731
+    assert m.update([0, 0], f[:2], [0.5, 0.5], score) == 2
+    # a tie on reward does not evict, however well it scores; a better reward does
+    assert m.update([0], [f[3]], [0.5], score) == 0
+    assert m.update([0], [f[2]], [0.75], score) == 1
+    assert [str(x) for x, _ in m.formulas(0)] == ["G F apple", "G apple"]
+    assert [str(x) for x in m.tied(0)] == ["G F apple"]
+    m.update([1, 1], f[:2], [0.5, 0.5 * (1 - 1e-7)], score)
+    assert {str(x) for x in m.tied(1)} == {"F apple", "G apple"} and m.tied(2) == []
+    with pytest.raises(ValueError, match="keep_by"):
+        PseudoGold(keep_by="words")
+
+
 def test_describer_learns_that_a_formula_naming_every_object_explains_the_command():
     """Fitted to (formula, command) rows, p(x | z) prefers for a new command the formula that
     names both of its objects over ones that leave one out or name another."""

@@ -4,19 +4,20 @@ import pytest
 
 from ltl_torchrl.trainer.checkpoint import save_checkpoint
 from ltl_torchrl.trainer.common import ConfigError, validate
-from ltl_torchrl.trainer.parser import Config, _arch, _Run
+from ltl_torchrl.trainer.loop import Run, train_arch
+from ltl_torchrl.trainer.parser import Config
 
 
-def old_run(tmp_path, embeddings: str) -> _Run:
+def old_run(tmp_path, embeddings: str) -> Run:
     cfg = validate({"model": {"embeddings": embeddings},
                     "run": {"root": str(tmp_path), "name": f"old-{embeddings}",
                             "export": str(tmp_path / "p.pt")},
                     "logger": {"wandb": False}}, Config, "parser")
-    arch = _arch(cfg)
+    arch = train_arch(cfg)
     del arch["model"]["embeddings"]  # as saved before the setting
     save_checkpoint(tmp_path / f"old-{embeddings}" / "checkpoint.pt",
                     {"kind": "supervised-train", "train_config": arch})
-    return _Run(cfg)
+    return Run(cfg)
 
 
 def test_an_old_run_resumes_finetuned_and_refuses_frozen(tmp_path):

@@ -27,7 +27,9 @@ def data_dir(tmp_path_factory):
     ("iml", {"early_factor": 0.0, "size_decay": 0.97}),  # the reward's factors
     ("iml", {"describe": 1.0, "memory_keep": 8}),  # the memory ranked by the describer
     ("iml", {"describe": 1.0, "memory_keep": 8, "edits": 2}),  # ... and searched around
-    ("iml", {"reward": "rational", "early_factor": 0.01, "mine": 8}),  # the release's recipe
+    ("iml", {"reward": "rational", "early_factor": 0.01, "mine": 8}),  # the rational reward
+    ("iml", {"reward": "rational", "early_factor": 0.01, "mine": 8, "lexicon": 1.0,
+             "weighting": "best"}),  # ... its ties broken by the words (the release's recipe)
 ])
 def test_tiny_weak_run_raises_validation_exec(data_dir, tmp_path, method, weak):
     result = run_stage("parser", cfg(data_dir, tmp_path, method, method=method, weak=weak))
@@ -45,6 +47,8 @@ def test_tiny_weak_run_raises_validation_exec(data_dir, tmp_path, method, weak):
     if weak.get("mine"):  # the mined formulas seeded the memory before the first fit
         first = result["history"][0]
         assert first["train/mined"] > 0 and first["train/mine_added"] > 0, first
+    if weak.get("lexicon"):  # the lexicon was fitted and ranked the memory every epoch
+        assert all(h["train/lexicon_s"] > 0 for h in result["history"]), result["history"]
     if weak.get("edits"):  # the local search found accepted neighbours the memory kept
         added = [h["train/edit_added"] for h in result["history"]]
         assert sum(added) > 0 and all("train/edit_s" in h for h in result["history"]), added
@@ -137,15 +141,19 @@ def test_rerun_resumes_with_the_memory(data_dir, tmp_path, capsys):
     assert minutes[0] < minutes[1] < minutes[2]
 
 
-@pytest.mark.parametrize("method", ["iml", "reinforce"])
-def test_a_resumed_run_ends_where_an_uninterrupted_one_does(data_dir, tmp_path, method):
+@pytest.mark.parametrize("method, weak", [
+    ("iml", {}), ("reinforce", {}),
+    ("iml", {"reward": "rational", "mine": 8, "lexicon": 1.0}),  # the lexicon refits on resume
+])
+def test_a_resumed_run_ends_where_an_uninterrupted_one_does(data_dir, tmp_path, method, weak):
     """5 commands a batch over 12: every epoch ends inside a pass over the commands, whose
     place (and the batch the collector holds ready) the checkpoint keeps."""
-    over = dict(method=method, weak={"commands": 5}, optim={"epochs": 3})
+    over = dict(method=method, weak={"commands": 5, **weak}, optim={"epochs": 3})
     straight = run_stage("parser", cfg(data_dir, tmp_path, "straight", **over))
     run_stage("parser", cfg(data_dir, tmp_path, "killed", **{**over, "optim": {"epochs": 2}}))
     resumed = run_stage("parser", cfg(data_dir, tmp_path, "killed", **over))
     drop = ("time/epoch_s", "time/train_min", "train/explore_s", "train/fit_s",
+            "train/mine_s", "train/lexicon_s",
             "train/reward_cache")  # timings, and the reward cache's size (not checkpointed)
     assert [{k: v for k, v in h.items() if k not in drop} for h in resumed["history"]] == \
         [{k: v for k, v in h.items() if k not in drop} for h in straight["history"]]
@@ -174,6 +182,9 @@ def test_a_resumed_run_ends_where_an_uninterrupted_one_does(data_dir, tmp_path, 
     (dict(weak={"select": "exact"}), "weak.select"),
     (dict(weak={"mine": -1}), "weak.mine"),
     (dict(method="reinforce", weak={"mine": 4}), "needs method=iml"),
+    (dict(weak={"lexicon": -1.0}), "weak.lexicon"),
+    (dict(method="reinforce", weak={"lexicon": 1.0}), "needs method=iml"),
+    (dict(weak={"lexicon": 1.0, "describe": 1.0}), "set one to 0"),
 ])
 def test_bad_weak_settings_fail_before_training(data_dir, tmp_path, over, message):
     with pytest.raises(ConfigError, match=message):
@@ -207,8 +218,9 @@ def test_the_release_recipe_composes_and_exports_into_runs():
         raw = OmegaConf.to_container(compose("parser_weak_rational"), resolve=True)
     raw.pop("stage")
     c = validate(raw, Config, "parser")
-    assert (c.method, c.weak.reward, c.weak.mine, c.weak.select) == ("iml", "rational", 16,
-                                                                      "reward")
+    w = c.weak
+    assert (c.method, w.reward, w.mine, w.select) == ("iml", "rational", 16, "reward")
+    assert (w.lexicon, w.weighting, w.memory_keep) == (1.0, "best", 8)
     assert c.run.export == "runs/parser-weak/parser.pt" and c.run.max_minutes <= 11
 
 

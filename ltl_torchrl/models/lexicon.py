@@ -1,0 +1,130 @@
+"""``p(x | z)`` by word alignment: IBM Model 1 between a command's words and the parts of its
+formula, fitted by EM across commands (beyond the paper; ``docs/spec.md`` §5.11).
+
+The demonstrations tie formulas that first accept where they end (``F p``, ``G p``, ``G F p``
+for a walk to ``p``), but the commands share words: a word that the decided commands align
+with ``G > F`` ("repeatedly") breaks the tie where the demonstrations cannot. A formula is a
+bag of parts, its tokens and every parent > child pair (``ROOT > G``, ``G > F``,
+``F > atom``), and each word is written by one part or by ``NULL``:
+
+    p(x | z) = prod_w 1 / (|parts(z)| + 1) * sum_{e in parts(z) + NULL} t(w | e)
+
+At uniform ``t`` every formula gets the same probability, so the model has no size prior of its
+own. :meth:`Lexicon.fit` runs EM with each command's formula unknown among its candidates: the
+E-step's posterior is over a command's candidates and over each word's part; the M-step sets
+``t`` from the expected counts. It starts from uniform ``t``, so a fit is a function of its
+data alone (a resumed run refits it from the saved memory).
+
+>>> from ltl_torchrl.ltl import parse
+>>> lex = Lexicon()
+>>> words = [["always", "tree"], ["always", "flag"], ["always", "pear", "eventually", "flag"],
+...          ["eventually", "house"]]
+>>> cands = [["G tree", "F tree"], ["G flag", "F flag"], ["G pear & F flag"],
+...          ["F house", "G house"]]
+>>> lex.fit(words, [[parse(f) for f in c] for c in cands])
+>>> [str(f) for f in lex.best(words, [[parse(f) for f in c] for c in cands])]
+['G tree', 'G flag', 'G pear & F flag', 'F house']
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable, Sequence
+
+import torch
+
+from ltl_torchrl.ltl import Formula
+
+NULL = "<null>"
+
+
+def parts(f: Formula, parent: str = "ROOT") -> list[str]:
+    """The formula's tokens and ``parent>child`` pairs (an atom child is ``atom``), pre-order."""
+    out = [f.op, f"{parent}>{'atom' if f.is_atom else f.op}"]
+    for child in f.children:
+        out += parts(child, f.op)
+    return out
+
+
+class Lexicon:
+    """IBM Model 1 ``t(word | part)`` over formula parts (module doc); words are any hashable
+    tokens (strings, or the ids of a vocabulary)."""
+
+    def __init__(self, iterations: int = 12, floor: float = 1e-9):
+        self.iterations, self.floor = iterations, floor
+        self.part_index: dict[str, int] = {NULL: 0}
+        self.word_index: dict[Hashable, int] = {}
+        self.t = torch.ones(1, 1)  # [parts, words]; uniform until fitted
+
+    def _rows(self, words: Sequence[Sequence[Hashable]], formulas: Sequence[Formula],
+              grow: bool) -> tuple[torch.Tensor, torch.Tensor]:
+        """``[N, P]`` part ids (0: NULL; an unseen part gets the all-zero last row of ``t``) and
+        ``[N, T]`` word ids (unseen words are dropped); both padded with -1."""
+        unseen = len(self.part_index)
+        for f in formulas if grow else ():
+            for e in parts(f):
+                self.part_index.setdefault(e, len(self.part_index))
+        for x in words if grow else ():
+            for w in x:
+                self.word_index.setdefault(w, len(self.word_index))
+        ps = [[0] + [self.part_index.get(e, unseen) for e in parts(f)] for f in formulas]
+        ws = [[self.word_index[w] for w in x if w in self.word_index] for x in words]
+        return pad(ps), pad(ws)
+
+    def _terms(self, p: torch.Tensor, w: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``t(w | e)`` for every (row, part, word), ``[N, P, T]`` (0 at pads), and
+        ``log p(x | z)`` per row."""
+        table = torch.cat([self.t, torch.zeros(1, self.t.shape[1], dtype=self.t.dtype)])
+        t = table[p.clamp_min(0)[:, :, None], w.clamp_min(0)[:, None, :]]
+        t = torch.where((p >= 0)[:, :, None] & (w >= 0)[:, None, :], t, 0)
+        per_word = (t.sum(1) / (p >= 0).sum(1, keepdim=True)).clamp_min(self.floor).log()
+        return t, torch.where(w >= 0, per_word, 0.0).sum(1)
+
+    def fit(self, words: Sequence[Sequence[Hashable]],
+            candidates: Sequence[Sequence[Formula]]) -> None:
+        """EM from uniform ``t``: command ``i`` with words ``words[i]`` means one formula of
+        ``candidates[i]`` (commands without candidates are skipped)."""
+        self.part_index, self.word_index = {NULL: 0}, {}
+        group = torch.tensor([i for i, c in enumerate(candidates) for _ in c], dtype=torch.long)
+        flat = [f for c in candidates for f in c]
+        if not flat:
+            self.t = torch.ones(1, 1)
+            return
+        p, w = self._rows([words[int(i)] for i in group], flat, grow=True)
+        num_parts, num_words = len(self.part_index), len(self.word_index)
+        self.t = torch.full((num_parts, num_words), 1.0 / num_words, dtype=torch.float64)
+        flat_index = p.clamp_min(0)[:, :, None] * num_words + w.clamp_min(0)[:, None, :]
+        for _ in range(self.iterations):
+            t, logp = self._terms(p, w)
+            top = torch.full((len(candidates),), -torch.inf, dtype=logp.dtype)
+            top = top.scatter_reduce(0, group, logp, "amax")
+            q = (logp - top[group]).exp()
+            q = q / torch.zeros_like(top).index_add(0, group, q)[group]  # posterior in a command
+            align = q[:, None, None] * t / t.sum(1, keepdim=True).clamp_min(self.floor)
+            counts = torch.zeros(num_parts * num_words, dtype=align.dtype)
+            counts.index_add_(0, flat_index.reshape(-1), align.reshape(-1))
+            counts = counts.view(num_parts, num_words)
+            self.t = counts / counts.sum(1, keepdim=True).clamp_min(self.floor)
+
+    @torch.no_grad()
+    def log_prob(self, words: Sequence[Sequence[Hashable]], formulas: Sequence[Formula]
+                 ) -> torch.Tensor:
+        """``[N]`` ``log p(x_i | z_i)``; an unseen part writes no word, unseen words are skipped."""
+        if not formulas:
+            return torch.zeros(0)
+        return self._terms(*self._rows(words, formulas, grow=False))[1].float()
+
+    def best(self, words: Sequence[Sequence[Hashable]],
+             candidates: Sequence[Sequence[Formula]]) -> list[Formula]:
+        """Each command's most probable candidate."""
+        out = []
+        for x, c in zip(words, candidates, strict=True):
+            out.append(c[int(self.log_prob([x] * len(c), list(c)).argmax())])
+        return out
+
+
+def pad(rows: Sequence[Sequence[int]]) -> torch.Tensor:
+    """Ragged int rows as one ``[N, max]`` tensor padded with -1."""
+    out = torch.full((len(rows), max((len(r) for r in rows), default=0)), -1, dtype=torch.long)
+    for i, r in enumerate(rows):
+        out[i, : len(r)] = torch.as_tensor(r, dtype=torch.long)
+    return out
