@@ -9,8 +9,9 @@ Random, Supervised, RL, RL+gen, IML, IML+gen, IML with the episode-end reward
 (``weak.early_factor=0``, beyond the paper), IML+gen with the describer's ranking of the
 memory (``weak.describe=1``, beyond the paper), the same with the describer's local search
 around the memory (``weak.edits=4``, beyond the paper), IML+gen with the rational
-demonstrator's reward and the memory seeded by specification mining (``parser-weak.pt``, the
-release; docs/weak.md), the end-to-end seq2seq baseline, the named
+demonstrator's reward, the memory seeded by specification mining and ordered by the
+word-alignment lexicon (``parser-weak.pt``, the release; docs/weak.md), the end-to-end seq2seq
+baseline, the named
 objects (the disjunction of the true formula's atoms: what Exec rewards without any temporal
 meaning) and the true formulas (Plan's ceiling for the planner) with
 :func:`ltl_torchrl.eval.parser.evaluate` (masked beam search, width 10), beside the paper's
@@ -38,9 +39,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import torch  # noqa: E402
 
 from ltl_torchrl.data import load_commands  # noqa: E402
+from ltl_torchrl.eval.curves import plot_scalars  # noqa: E402
 from ltl_torchrl.eval.metrics import METRICS, format_table  # noqa: E402
 from ltl_torchrl.eval.parser import GOLD, _load_model, evaluate  # noqa: E402
-from ltl_torchrl.eval.report import plot_scalars  # noqa: E402
 from ltl_torchrl.models import load_planner  # noqa: E402
 from ltl_torchrl.trainer.checkpoint import CheckpointError  # noqa: E402
 
@@ -49,7 +50,8 @@ ROWS = [("Random", None), ("Supervised", "supervised"), ("RL", "rl"), ("RL+gen",
         ("IML", "iml"), ("IML+gen", "iml-gen"), ("IML, episode-end reward", "iml-end"),
         ("IML+gen, describer-ranked memory", "iml-desc"),
         ("IML+gen, describer + local search", "iml-search"),
-        ("IML+gen, rational reward + mined memory", "weak"), ("End-to-end baseline", "seq2seq"),
+        ("IML+gen, rational reward + mined memory (+ lexicon: machine)", "weak"),
+        ("End-to-end baseline", "seq2seq"),
         ("Named objects (OR of the atoms)", "objects"), ("True formulas", "truth")]
 WEAK = ("rl", "rl-gen", "iml", "iml-gen", "iml-end", "iml-desc", "iml-search", "weak")
 CLASSES = ("guarantee", "safety", "obligation", "recurrence", "persistence", "reactivity")

@@ -10,6 +10,7 @@ True
 Command line: ``python -m ltl_torchrl.data {generate,stats,check} ...`` (``--help``).
 """
 
+from .check import check_file, replay
 from .dataset import (
     PAPER_STATS,
     VARIANTS,
@@ -39,7 +40,7 @@ from .io import (
     write_commands,
 )
 from .oracle import Solution, TransitionCache, solve, solve_batch
-from .replay import check_file, replay, replay_actions, replay_many
+from .replay import replay_actions, replay_many
 
 __all__ = [
     "MACHINE_GRAMMAR", "OPEN_GRAMMAR", "PAPER_STATS", "SPLITS", "VARIANTS", "Command", "Dataset",

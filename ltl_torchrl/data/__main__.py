@@ -18,9 +18,9 @@ import time
 
 import torch
 
+from .check import check_file
 from .dataset import DEFAULT_MAX_TRIES, VARIANTS, dataset_stats, generate, stats_table
 from .io import SPLITS, DatasetError, load_commands
-from .replay import check_file
 
 
 def _generate(args) -> None:

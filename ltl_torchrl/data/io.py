@@ -54,6 +54,8 @@ from ltl_torchrl.ltl import (
     syntactic_class,
 )
 
+from .replay import replay_actions
+
 SPLITS = ("train", "val", "test")
 _PROP_ORDER = {p: i for i, p in enumerate(PROPOSITIONS)}
 
@@ -279,8 +281,6 @@ def _parse_demo(obj, where: str, fail, replay_missing: bool) -> Demo:
     if trace is None:
         if not replay_missing:
             fail(f"{where}.trace", "missing")
-        from .replay import replay_actions  # local: replay imports this module
-
         trace = replay_actions(m, actions)
     if not isinstance(trace, list):
         fail(f"{where}.trace", f"expected a list of lists, got {_kind(trace)}")

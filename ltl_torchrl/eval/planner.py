@@ -35,6 +35,7 @@ import torch
 
 from ltl_torchrl.data.belief import belief_rollout
 from ltl_torchrl.envs.maps import Map, maps_to_layout
+from ltl_torchrl.eval.curves import plot_scalars, read_scalars
 from ltl_torchrl.ltl import LTLSyntaxError, parse, syntactic_class
 from ltl_torchrl.models.planner import CompositionalPlanner, load_planner
 from ltl_torchrl.models.planner_episodes import (
@@ -227,20 +228,6 @@ def main(args: argparse.Namespace) -> int:
 
 
 # ------------------------------------------------------------------------------ learning curve
-def read_scalars(run: str | Path, name: str) -> list[tuple[int, float]]:
-    """``(frames, value)`` of one logged scalar of a planner run (``runs/<name>``), the last
-    value per step (a resumed run may log an iteration twice)."""
-    run = Path(run)
-    path = run / "csv" / run.name / "scalars" / f"{name}.csv"
-    if not path.is_file():
-        return []
-    values: dict[int, float] = {}
-    for line in path.read_text().split():
-        step, value = line.split(",")
-        values[int(float(step))] = float(value)
-    return sorted(values.items())
-
-
 def plot_curve(run: str | Path, out: str | Path) -> Path:
     """The learning curve of a run: training success (sampled policy, all training formulas,
     smoothed) and greedy held-out success (six classes pooled, general) against frames; for a
@@ -252,8 +239,6 @@ def plot_curve(run: str | Path, out: str | Path) -> Path:
 
     train = read_scalars(run, "train/success_rate")
     if not train and read_scalars(run, "imitation/eval_classes"):  # imitation only: per epoch
-        from ltl_torchrl.eval.report import plot_scalars
-
         return plot_scalars(Path(run), Path(out), ("imitation/eval_classes",
                                                    "imitation/eval_general"),
                             ("imitation/loss_imitation",), left_label="held-out success",

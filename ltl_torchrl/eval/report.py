@@ -6,7 +6,7 @@ beside ``eval.json``:
 - the results table (``eval.json``, as ``eval`` printed it);
 - ``parser_curve.png``: validation Exact / Exec and the training loss of the parser run
   against epochs, from its CSV scalars (``<parser_run>/csv/<name>/scalars``, read with
-  :func:`ltl_torchrl.eval.planner.read_scalars`);
+  :func:`ltl_torchrl.eval.curves.read_scalars`);
 - ``track_<k>.png`` for ``tracks`` test commands (distinct classes first), like the paper's
   Figure 2: the demo map (:func:`~ltl_torchrl.envs.render.render_rgb`) with the robot's path
   over the cell centres. The path is the planner's greedy episode under the *predicted*
@@ -28,7 +28,7 @@ from ltl_torchrl.data import Command, load_commands
 from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.envs.render import render_rgb
-from ltl_torchrl.eval.planner import read_scalars
+from ltl_torchrl.eval.curves import plot_scalars, pyplot
 from ltl_torchrl.ltl import ACTIONS, accepts, ground, parse
 from ltl_torchrl.runtime import repo_path, require_file, run_dir, setup
 
@@ -50,49 +50,6 @@ class Config:
     seed: int = 0
     threads: int = 1
     run: RunConfig = field(default_factory=RunConfig)
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def plot_scalars(run: Path, out: Path, left: Sequence[str], right: Sequence[str] = (), *,
-                 left_label: str = "validation accuracy", right_label: str = "training loss",
-                 left_suffix: str = " (greedy)", title: str | None = None) -> Path | None:
-    """The CSV scalars ``left`` (solid, on [0, 1]) and ``right`` (dashed, on a twin axis) of a
-    run directory against epochs (their logged step); ``None`` when none of them was logged."""
-    curves = {k: read_scalars(run, k) for k in (*left, *right)}
-    curves = {k: v for k, v in curves.items() if v}
-    if not curves:
-        return None
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for k in left:
-        if k in curves:
-            ax.plot(*zip(*curves[k], strict=True), "-o", markersize=3, label=f"{k}{left_suffix}")
-    ax.set_xlabel("epoch")
-    ax.set_ylabel(left_label)
-    ax.set_ylim(0, 1)
-    ax.grid(alpha=0.3)
-    seconds = [k for k in right if k in curves]
-    if seconds:
-        ax2 = ax.twinx()
-        for i, k in enumerate(seconds, len(left)):  # colours after the left axis's
-            ax2.plot(*zip(*curves[k], strict=True), "--", alpha=0.7, color=f"C{i % 10}",
-                     label=k)
-        ax2.set_ylabel(right_label)
-        ax2.legend(loc="center right", fontsize=8)
-    ax.legend(loc="upper left", fontsize=8)
-    ax.set_title(title or Path(run).name)
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
 
 
 def plot_parser_curve(run: Path, out: Path) -> Path | None:
@@ -130,7 +87,7 @@ def plot_track(command: Command, prediction: str, actions: Sequence[int], source
     """One Figure-2 panel: the start map, the path over cell centres, sentence + formula."""
     map_ = command.demos[0].map
     cells = agent_path(map_, actions)
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5, 6))
     ax.imshow(render_rgb(map_, cell=CELL))
     xs = [c * CELL + CELL / 2 for _, c in cells]
