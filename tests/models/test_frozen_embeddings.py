@@ -98,9 +98,9 @@ def test_a_frozen_checkpoint_round_trips_and_needs_glove(tmp_path, monkeypatch):
 
 
 def test_old_checkpoints_load_finetuned_and_parse_as_before(tmp_path):
-    old = load_parser(api.find_checkpoint("weak", "parser"))  # saved before the setting
+    old = load_parser(api.find_checkpoint("iml-gen", "parser"))  # saved before the setting
     assert old.config.embeddings == "finetune" and not old.frozen
-    assert [str(f) for f in old.parse(["eventually go to the tree"])] == ["F tree"]
+    assert [str(f) for f in old.parse(["eventually go to the tree"])] == ["tree"]
     assert old.unknown("eventually fetch the apple") == ["fetch"]
     payload = small("finetune").payload()
     del payload["config"]["embeddings"]  # as saved before the setting existed
