@@ -54,6 +54,7 @@ class Lexicon:
         self.part_index: dict[str, int] = {NULL: 0}
         self.word_index: dict[Hashable, int] = {}
         self.t = torch.ones(1, 1)  # [parts, words]; uniform until fitted
+        self.fitted = False
 
     def _rows(self, words: Sequence[Sequence[Hashable]], formulas: Sequence[Formula],
               grow: bool) -> tuple[torch.Tensor, torch.Tensor]:
@@ -83,7 +84,7 @@ class Lexicon:
             candidates: Sequence[Sequence[Formula]]) -> None:
         """EM from uniform ``t``: command ``i`` with words ``words[i]`` means one formula of
         ``candidates[i]`` (commands without candidates are skipped)."""
-        self.part_index, self.word_index = {NULL: 0}, {}
+        self.part_index, self.word_index, self.fitted = {NULL: 0}, {}, True
         group = torch.tensor([i for i, c in enumerate(candidates) for _ in c], dtype=torch.long)
         flat = [f for c in candidates for f in c]
         if not flat:

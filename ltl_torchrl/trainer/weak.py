@@ -30,8 +30,8 @@ reach it after every update.
   demonstrations first satisfy at their last step (:func:`~ltl_torchrl.ltl.mining.mine`;
   specification mining from the traces alone), rewarded before the first fit. With
   ``weak.lexicon`` λ > 0 a word-alignment :class:`~ltl_torchrl.models.lexicon.Lexicon` is
-  fitted by EM to each command's tied best formulas at the start of every epoch and before
-  each fit, and orders the memory by ``log R + λ log p(x | z)``; the memory then keeps
+  fitted by EM to each command's tied best formulas before each fit (and when a run
+  resumes), and orders the memory by ``log R + λ log p(x | z)``; the memory then keeps
   formulas by ``R`` alone (``trainer.weak_memory``).
 
 Schedules per epoch: the curriculum on the sampling budget (``budget_start`` tokens, +
@@ -310,7 +310,7 @@ def train(cfg: Config) -> dict:
         sampler.set_schedule(epsilon=s["epsilon"], budget=int(s["budget"]))
         sync()
         sums: dict[str, float] = {}
-        if lexicon is not None:  # as the last epoch left it (a resumed run has only the memory)
+        if lexicon is not None and not lexicon.fitted:  # a resumed run has only the memory
             fit_lexicon(lexicon, memory, ids)
 
         def add(d: dict[str, float], n: int) -> None:
