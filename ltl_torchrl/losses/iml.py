@@ -95,6 +95,7 @@ class PseudoGold:
             return 0
         cs, fs, rs = [c for c, _ in new], [f for _, f in new], list(new.values())
         scores = rs if score is None else [float(x) for x in score(cs, fs, rs)]
+        by = 1 if self.keep_by == "score" else 0  # the slot of (reward, score) that keeps
         added = 0
         for c, f, r, s in zip(cs, fs, rs, scores, strict=True):
             slot = self.memory.setdefault(c, {})
@@ -102,7 +103,6 @@ class PseudoGold:
                 slot[f] = (r, s)
                 added += 1
                 continue
-            by = 1 if self.keep_by == "score" else 0  # the slot of (reward, score) that keeps
             worst = min(slot, key=lambda g: slot[g][by])
             if (r, s)[by] > slot[worst][by]:
                 del slot[worst]
