@@ -57,6 +57,9 @@ weak:                       # ltl_torchrl/trainer/parser_config.py:WeakConfig
                             #   describer (0: off)
   mine: 0                   # iml: mined formulas per command seeding the memory (0: off)
   mine_terms: 3             # iml: most temporal terms per mined formula
+  named_atoms: false        # learn which atom each word names (where the demonstrations
+                            #   go): mining over all of them first (unvisited sides of an "or"
+                            #   included), and the parser's beam puts formulas naming them first
   wraps: []                 # iml edits: unary operators that may wrap a subformula ([F, G])
 
 collector:                  # ltl_torchrl/collectors: single | multisync | ... (sync for RL)

@@ -20,7 +20,7 @@ parser:                 # ltl_torchrl/trainer/parser_config.py: Config (+ skip_i
   model: {enc_hidden: 64, dec_hidden: 128, attn_dim: 64, generator: true, embeddings: finetune}
   optim: {lr: 2.0e-3, batch_size: 16, epochs: 30}
   weak: {planner: checkpoints/planner.pt, reward: rational, early_factor: 0.01, mine: 16,
-         memory_keep: 8, lexicon: 1.0, weighting: best, select: reward}
+         named_atoms: true, memory_keep: 8, lexicon: 1.0, weighting: best, select: reward}
   run:
     name: pipeline-parser       # runs/pipeline-parser: resumable checkpoint + logs
     export: runs/pipeline/parser-weak.pt   # checkpoints/ keeps the released models

@@ -114,8 +114,10 @@ class ParseResult:
     """One parsed sentence.
 
     ``formula``: the best formula, simplified; ``decoded``: that formula as the model decoded
-    it; ``nbest``: ``(simplified formula, log-probability)`` of the beam, best first, each
-    formula once (the score of its best decoding); ``unknown_words``: words without a meaning
+    it; ``nbest``: ``(simplified formula, log-probability)`` of the beam, best first (for a
+    weakly supervised parser with atom names, those that mention every object the sentence
+    names come first: ``models.Parser.named_first``), each formula once (the score of its best
+    decoding); ``unknown_words``: words without a meaning
     to the parser (outside its training words; with frozen embeddings also outside GloVe and
     without a near spelling, ``models.Parser.meaning``); ``unseen_words``: words outside its
     training words read by their pretrained vector or nearest spelling (frozen embeddings: a
@@ -200,7 +202,8 @@ class Parser:
                 dec = self.model.greedy(enc)
                 ids, scores = dec.tokens[:, None], dec.log_prob[:, None]
             else:
-                ids, scores = self.model.beam(enc, width=self.beam)
+                ids, scores = self.model.named_first(sentences[i: i + batch],
+                                                     *self.model.beam(enc, width=self.beam))
             for row, row_scores in zip(ids.tolist(), scores.tolist(), strict=True):
                 out.append([(self.model.formulas.decode(t), s)
                             for t, s in zip(row, row_scores, strict=True) if s > -np.inf])

@@ -26,6 +26,7 @@ The trace alone does not say that the flag mattered: a reward that models the de
 
 from __future__ import annotations
 
+import functools
 import heapq
 import itertools
 from collections.abc import Collection, Sequence
@@ -62,12 +63,14 @@ def touched_atoms(traces: Sequence[Trace]) -> list[str]:
 
 
 def mine(traces: Sequence[Trace], atoms: Sequence[str] | None = None, max_terms: int = 3,
-         limit: int = 16, max_size: int = 20, chains: Sequence[Sequence[str]] = CHAINS
-         ) -> list[Formula]:
+         limit: int = 16, max_size: int = 20, chains: Sequence[Sequence[str]] = CHAINS,
+         cover: bool = False) -> list[Formula]:
     """The ``limit`` smallest formulas of the hypothesis space (module doc) over ``atoms``
     (default: :func:`touched_atoms`) first satisfied at the last step of every trace, at most
     ``max_size`` symbols; ties in size keep the enumeration order (fewer terms first, then
-    terms in :func:`terms` order)."""
+    terms in :func:`terms` order). ``cover``: only formulas that use every one of ``atoms``
+    (the atoms a command names, which its meaning mentions whether or not a trace visits
+    them)."""
     if not 1 <= max_terms <= 3:
         raise ValueError(f"max_terms must be 1, 2 or 3, got {max_terms}")
     atoms = touched_atoms(traces) if atoms is None else list(atoms)
@@ -83,13 +86,18 @@ def mine(traces: Sequence[Trace], atoms: Sequence[str] | None = None, max_terms:
         bits.append(sum(1 << (offsets[d] + k) for d, trace in enumerate(traces)
                         for k, ok in enumerate(dfa.run(trace)) if ok))
     sizes = [f.size for f in pool]
-    cover = [i for i, b in enumerate(bits) if b & target == target]  # may sit under an `&`
+    bit = {a: 1 << i for i, a in enumerate(atoms)}
+    uses = [sum(bit[a] for a in f.atoms()) for f in pool]  # each term's atoms, one bit each
+    every = (1 << len(atoms)) - 1
+    covering = [i for i, b in enumerate(bits) if b & target == target]  # may sit under an `&`
     clean = [i for i, b in enumerate(bits) if b & ~target == 0]  # may sit under an `|`
     found: list[tuple[int, int, tuple]] = []  # (size, order, parts)
 
     def keep(size: int, *parts) -> None:
-        """Record a solution: term indices and operators, left-nested, if small enough."""
-        if size <= max_size:
+        """Record a solution: term indices and operators, left-nested, if small enough (and,
+        with ``cover``, over every atom)."""
+        if size <= max_size and (not cover or functools.reduce(
+                int.__or__, (uses[i] for i in parts[::2])) == every):
             found.append((size, len(found), parts))
 
     def build(parts: tuple) -> Formula:
@@ -102,7 +110,7 @@ def mine(traces: Sequence[Trace], atoms: Sequence[str] | None = None, max_terms:
         if bits[i] == target:
             keep(sizes[i], i)
     if max_terms >= 2:
-        for op, group, fold in (("&", cover, int.__and__), ("|", clean, int.__or__)):
+        for op, group, fold in (("&", covering, int.__and__), ("|", clean, int.__or__)):
             for i, j in itertools.combinations(group, 2):
                 if fold(bits[i], bits[j]) == target:
                     keep(sizes[i] + sizes[j] + 1, i, op, j)
@@ -111,7 +119,7 @@ def mine(traces: Sequence[Trace], atoms: Sequence[str] | None = None, max_terms:
                     if fold(fold(bits[i], bits[j]), bits[k]) == target:
                         keep(sizes[i] + sizes[j] + sizes[k] + 2, i, op, j, op, k)
     if max_terms >= 3:  # (a & b) | s and (a | b) & s
-        for inner, outer, group in (("&", "|", clean), ("|", "&", cover)):
+        for inner, outer, group in (("&", "|", clean), ("|", "&", covering)):
             for a, b in itertools.combinations(range(len(pool)), 2):
                 pair = bits[a] & bits[b] if inner == "&" else bits[a] | bits[b]
                 if (pair & ~target if outer == "|" else target & ~pair):

@@ -28,7 +28,8 @@ data alone (a resumed run refits it from the saved memory).
 
 from __future__ import annotations
 
-from collections.abc import Hashable, Sequence
+from collections import Counter
+from collections.abc import Collection, Hashable, Sequence
 
 import torch
 
@@ -129,3 +130,58 @@ def pad(rows: Sequence[Sequence[int]]) -> torch.Tensor:
     for i, r in enumerate(rows):
         out[i, : len(r)] = torch.as_tensor(r, dtype=torch.long)
     return out
+
+
+def atom_names(words: Sequence[Sequence[Hashable]], touched: Sequence[Collection[str]],
+               min_count: int = 3, min_ratio: float = 2.0) -> dict[Hashable, str]:
+    """Which atom each word names, from which atoms the demonstrations of the commands that say
+    it visit (a word that names no atom is absent).
+
+    A word occurring in ``min_count`` commands or more is a candidate name of the atom ``a``
+    that maximises ``r(w, a) = P(a visited | w in x) / P(a visited | w not in x)``, if ``r`` is
+    at least ``min_ratio``. It names ``a`` if, in at least half of the commands that say it and
+    visit ``a``, no other candidate of ``a`` in the command has a higher ``r``: the object's own
+    word explains the visit, and the verbs and adjectives that come with it are explained away.
+    A demonstration of "go to the tree or the house" visits one of the two, but "house" names
+    the house in every command that says it.
+
+    >>> words = [["tree"], ["tree", "or", "house"], ["house"], ["house"], ["flag"], ["tree"]]
+    >>> touched = [{"tree"}, {"tree"}, {"house"}, {"house", "tree"}, {"flag"}, {"tree"}]
+    >>> names = atom_names(words, touched, min_count=1)
+    >>> dict(sorted(names.items())), named(["go", "to", "the", "tree", "or", "house"], names)
+    ({'flag': 'flag', 'house': 'house', 'tree': 'tree'}, ['house', 'tree'])
+    """
+    n = len(words)
+    present = [set(x) for x in words]
+    visited = [set(t) for t in touched]
+    count: Counter = Counter(w for x in present for w in x)
+    visits: Counter = Counter(a for t in visited for a in t)
+    both: Counter = Counter((w, a) for x, t in zip(present, visited, strict=True)
+                            for w in x for a in t)
+
+    def ratio(w: Hashable, a: str) -> float:
+        inside = both[w, a] / count[w]
+        outside = (visits[a] - both[w, a] + 1) / (n - count[w] + 1)
+        return inside / outside
+
+    candidate: dict[Hashable, tuple[str, float]] = {}
+    for w in sorted(count, key=str):
+        if count[w] >= min_count and visits:
+            a = max(sorted(visits), key=lambda a: ratio(w, a))
+            if ratio(w, a) >= min_ratio:
+                candidate[w] = (a, ratio(w, a))
+    wins: Counter = Counter()
+    tries: Counter = Counter()
+    for x, t in zip(present, visited, strict=True):
+        for a in t:
+            rivals = [w for w in x if candidate.get(w, ("",))[0] == a]
+            top = max((candidate[w][1] for w in rivals), default=0.0)
+            for w in rivals:
+                tries[w] += 1
+                wins[w] += candidate[w][1] == top
+    return {w: a for w, (a, _) in candidate.items() if tries[w] and 2 * wins[w] >= tries[w]}
+
+
+def named(words: Sequence[Hashable], names: dict[Hashable, str]) -> list[str]:
+    """The atoms that ``words`` name (:func:`atom_names`), sorted."""
+    return sorted({names[w] for w in words if w in names})

@@ -106,6 +106,7 @@ class Parser(WordModelCheckpoint, nn.Module):
         self.frozen = cfg.embeddings == "frozen" and cfg.glove
         self._meanings: dict[str, str | None] = {}  # frozen: word -> the word it is read as
         self._rows: dict[str, int] = {}  # frozen: GloVe word -> its id in encoder.extra
+        self.atom_names: dict[str, str] = {}  # word -> the atom it names (:meth:`named_first`)
         if self.frozen:
             try:
                 self._glove = load_glove()
@@ -123,7 +124,10 @@ class Parser(WordModelCheckpoint, nn.Module):
 
     def payload(self, **extra):
         """:meth:`WordModelCheckpoint.payload`, naming the frozen vectors (``"vectors"``)."""
-        return super().payload(**({"vectors": NAME} if self.frozen else {}), **extra)
+        mine = {"vectors": NAME} if self.frozen else {}
+        if self.atom_names:
+            mine["atom_names"] = dict(self.atom_names)
+        return super().payload(**mine, **extra)
 
     @classmethod
     def from_payload(cls, payload):
@@ -133,7 +137,9 @@ class Parser(WordModelCheckpoint, nn.Module):
             raise ValueError(f"this parser reads {payload['vectors']} vectors; only {NAME} "
                              "is supported")
         config = {"embeddings": "finetune", **payload.get("config", {})}
-        return super().from_payload({**payload, "config": config})
+        model = super().from_payload({**payload, "config": config})
+        model.atom_names = dict(payload.get("atom_names", {}))
+        return model
 
     @property
     def device(self) -> torch.device:
@@ -217,6 +223,26 @@ class Parser(WordModelCheckpoint, nn.Module):
         return self.decoder.beam_search(enc, self.mask(max_len), width, length_penalty,
                                         coverage)
 
+    def named_first(self, sentences: Sequence[str], ids: Tensor, scores: Tensor
+                    ) -> tuple[Tensor, Tensor]:
+        """The beam ``(ids [N, W, L], scores [N, W])`` of ``sentences`` reordered so that the
+        candidates that mention every atom the sentence names come first, each group in beam
+        order (``atom_names``: word -> atom, learned by weak supervision from where the
+        demonstrations go, docs/spec.md §5.6; a word is looked up by its :meth:`meaning`).
+        Without names the beam is unchanged."""
+        if not self.atom_names:
+            return ids, scores
+        order = []
+        for sentence, row, row_scores in zip(sentences, ids.tolist(), scores.tolist(),
+                                             strict=True):
+            want = {self.atom_names[m] for m in map(self.meaning, tokenize(sentence))
+                    if m in self.atom_names}
+            missing = [s == -math.inf or not want <= self.formulas.decode(t).atoms()
+                       for t, s in zip(row, row_scores, strict=True)]
+            order.append(sorted(range(len(row)), key=missing.__getitem__))
+        index = torch.tensor(order, device=ids.device)
+        return ids.gather(1, index[..., None].expand_as(ids)), scores.gather(1, index)
+
     @torch.no_grad()
     def parse(self, sentences: Sequence[str], mode: str = "beam", width: int = 10,
               max_len: int | None = None, batch_size: int = 256, length_penalty: float = 0.0,
@@ -232,9 +258,11 @@ class Parser(WordModelCheckpoint, nn.Module):
         out: list[Formula] = []
         try:
             for i in range(0, len(sentences), batch_size):
-                enc = self.encode(*self.tokenize(sentences[i: i + batch_size]))
+                batch = sentences[i: i + batch_size]
+                enc = self.encode(*self.tokenize(batch))
                 if mode == "beam":
-                    ids = self.beam(enc, max_len, width, length_penalty, coverage)[0][:, 0]
+                    beam = self.beam(enc, max_len, width, length_penalty, coverage)
+                    ids = self.named_first(batch, *beam)[0][:, 0]
                 elif mode in ("greedy", "sample"):
                     dec = self.greedy(enc, max_len) if mode == "greedy" else self.sample(
                         enc, 1, max_len)

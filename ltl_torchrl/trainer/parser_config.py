@@ -68,6 +68,10 @@ class WeakConfig:
     mine: int = 0  # iml: mined formulas per command offered to the memory before the first
     #                fit (ltl/mining.py; 0: off)
     mine_terms: int = 3  # iml: most temporal terms in a mined formula (1..3)
+    named_atoms: bool = False  # learn which atom each word names from where the
+    #                 demonstrations go (models.lexicon.atom_names): with mine > 0 the memory is
+    #                 first offered mined formulas over all of them, and the exported parser's
+    #                 beam puts the candidates that mention them all first
     wraps: list[str] = field(default_factory=list)  # iml edits: unary operators that may
     #                 wrap a subformula (e.g. [F, G]; empty: the search never adds one)
 

@@ -57,11 +57,13 @@ from tensordict import TensorDict
 from ltl_torchrl.collectors import make_collector
 from ltl_torchrl.data import Command
 from ltl_torchrl.data.demonstrators import DEMONSTRATORS, MaxEntScorer, RationalScorer
+from ltl_torchrl.data.grammar import tokenize
 from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv
 from ltl_torchrl.losses import SupervisedLoss
 from ltl_torchrl.losses.iml import WEIGHTINGS, DescriberLoss, PseudoGold, edit_round
 from ltl_torchrl.losses.reinforce import BASELINES, ParserReinforce
 from ltl_torchrl.ltl import neighbours
+from ltl_torchrl.ltl.mining import touched_atoms
 from ltl_torchrl.models import (
     CompositionalPlanner,
     Parser,
@@ -70,7 +72,7 @@ from ltl_torchrl.models import (
     make_parser_actor,
 )
 from ltl_torchrl.models.describer import Describer
-from ltl_torchrl.models.lexicon import Lexicon
+from ltl_torchrl.models.lexicon import Lexicon, atom_names, named
 from ltl_torchrl.models.reward import PlannerScorer
 from ltl_torchrl.models.sampling import ScheduledActor
 from ltl_torchrl.trainer.checkpoint import CheckpointError
@@ -251,6 +253,11 @@ def train(cfg: Config) -> dict:
     print(parser.init_embeddings())
     planner = reward_planner(cfg)
     rewards, val_rewards = make_rewards(train_cmds, planner, w), make_rewards(val, planner, w)
+    words = [tokenize(c.sentence) for c in train_cmds]
+    if w.named_atoms:  # exported with the parser: its beam puts formulas that name them first
+        parser.atom_names = atom_names(words, [touched_atoms(t) for t in rewards.traces])
+        print(f"atom names: {len(parser.atom_names)} words name an atom", flush=True)
+    named_sets = [named(x, parser.atom_names) for x in words]  # empty without names
     tokens, lengths = parser.words.encode_batch([c.sentence for c in train_cmds],
                                                 cfg.model.max_words)
     ids = [t[:n].tolist() for t, n in zip(tokens, lengths.tolist(), strict=True)]
@@ -351,7 +358,7 @@ def train(cfg: Config) -> dict:
                 sums["describe_s"] = time.monotonic() - t0
             if w.mine and epoch == 0:  # before the first fit: the mined formulas
                 t0 = time.monotonic()
-                add(mine_round(memory, rewards, cfg, rank), 1)
+                add(mine_round(memory, rewards, cfg, named_sets, rank), 1)
                 sums["mine_s"] = time.monotonic() - t0
             if w.edits:
                 t0 = time.monotonic()

@@ -40,18 +40,23 @@ def describer_prior(describer: Describer, vocab: Vocabulary, tokens: torch.Tenso
     return prior
 
 
-def mine_round(memory: PseudoGold, rewards: FormulaRewards, cfg: Config, rank=None
-               ) -> dict[str, float]:
+def mine_round(memory: PseudoGold, rewards: FormulaRewards, cfg: Config,
+               named_sets: Sequence[Sequence[str]], rank=None) -> dict[str, float]:
     """Offer every command's ``weak.mine`` smallest mined formulas (``ltl.mine``: first
-    satisfied at the end of each of its demonstrations) to the memory, rewarded; counts for
-    the logs."""
+    satisfied at the end of each of its demonstrations) to the memory, rewarded; first, the
+    ``weak.mine`` smallest over the atoms its words name (``named_sets[c]``, from
+    ``atom_names``) that use all of them (a full memory admits a tie in reward first come,
+    first kept). Counts for the logs."""
+    w = cfg.weak
+    options = dict(max_terms=w.mine_terms, limit=w.mine, max_size=cfg.model.max_len)
     cs: list[int] = []
     fs: list[Formula] = []
     for c, traces in enumerate(rewards.traces):
-        for f in mine(traces, max_terms=cfg.weak.mine_terms, limit=cfg.weak.mine,
-                      max_size=cfg.model.max_len):
-            cs.append(c)
-            fs.append(f)
+        atoms = named_sets[c]
+        found = mine(traces, atoms, cover=True, **options) if atoms else []
+        found += [f for f in mine(traces, **options) if f not in found]
+        cs += [c] * len(found)
+        fs += found
     print(f"mining: {len(fs)} formulas for {len(rewards.traces)} commands, scoring them",
           flush=True)
     added = memory.update(cs, fs, rewards(cs, fs), rank) if fs else 0

@@ -1,6 +1,7 @@
 """Specification mining: every mined formula is first satisfied at the last step of every
 trace (by the direct LTL_f semantics, not the DFA), smallest first, and nothing of the
-hypothesis space is missed (checked by brute force)."""
+hypothesis space is missed (checked by brute force); mining over the atoms the words name
+finds the unvisited side of an "or"."""
 
 import itertools
 
@@ -9,6 +10,7 @@ import pytest
 from ltl_torchrl.data import generate
 from ltl_torchrl.ltl import Formula, accepts, equivalent, ground, parse
 from ltl_torchrl.ltl.mining import JOINS, mine, terms, touched_atoms
+from ltl_torchrl.models.lexicon import atom_names, named
 
 A = [set(), {"closer_flag"}, {"flag", "closer_flag"}, {"closer_tree"}, {"tree", "closer_tree"}]
 B = [set(), {"closer_tree", "closer_flag"}, {"tree", "closer_tree", "flag"}]
@@ -64,3 +66,34 @@ def test_limits():
         mine([A], max_terms=4)
     assert all(f.size <= 5 for f in mine([A], max_size=5, limit=100))
     assert parse("F flag & F tree") in mine([A], limit=100)
+
+
+def test_cover_mines_the_unvisited_side_of_an_or():
+    # A walk to the tree: "go to the tree or the house" means F (tree | house), which the
+    # trace's atoms alone cannot say.
+    walk = [set(), {"closer_tree"}, {"tree", "closer_tree"}]
+    assert not any("house" in f.atoms() for f in mine([walk], limit=1000))
+    found = mine([walk], atoms=["house", "tree"], cover=True, limit=1000)
+    assert found and all(f.atoms() == {"house", "tree"} for f in found)
+    assert any(equivalent(f, parse("F (tree | house)")) for f in found[:8])
+    assert all(first_at_end(f, walk) for f in found)
+    every = mine([walk], atoms=["house", "tree"], limit=100_000)
+    assert mine([walk], atoms=["house", "tree"], cover=True, limit=100_000) == [
+        f for f in every if f.atoms() == {"house", "tree"}]
+
+
+def test_named_atoms_mining_finds_more_truths():
+    ds = generate(num_commands=60, demos=3, seed=5)
+    commands = [c for split in ds.splits.values() for c in split]
+    words = [c.sentence.split() for c in commands]
+    names = atom_names(words, [touched_atoms([d.trace for d in c.demos]) for c in commands])
+    pairs = [(c, named(x, names)) for c, x in zip(commands, words, strict=True)]
+    assert sum(set(n) == c.parsed.atoms() for c, n in pairs) >= 0.9 * len(commands)
+
+    def hits(c, atoms):
+        traces = [d.trace for d in c.demos]
+        found = mine(traces, limit=16)
+        found += mine(traces, atoms, cover=True, limit=16) if atoms else []
+        return any(equivalent(f, c.parsed) for f in found)
+    plain = sum(hits(c, []) for c in commands)
+    assert sum(hits(c, n) for c, n in pairs) >= plain + 0.05 * len(commands), plain

@@ -76,6 +76,26 @@ def test_checkpoint_round_trip(tmp_path):
         Parser.from_payload({"kind": "planner"})
 
 
+def test_the_beam_puts_formulas_that_name_every_named_atom_first(tmp_path):
+    """``atom_names`` (learned by weak supervision) reorders the beam: candidates that mention
+    every atom the sentence names come first, each group in beam order; the names survive a
+    checkpoint, and without them the beam is untouched."""
+    p = small_parser(["go to the tree and get the apple"])
+    formulas = [parse(f) for f in ("F apple", "F tree & F apple", "F tree", "G (apple | tree)")]
+    ids = torch.as_tensor(p.formulas.encode_batch(formulas))[None]
+    scores = torch.tensor([[-1.0, -2.0, -3.0, -torch.inf]])
+    sentence = ["go to the tree and get the apple"]
+    assert p.named_first(sentence, ids, scores)[0] is ids  # no names: unchanged
+    p.atom_names = {"apple": "apple", "tree": "tree"}
+    new_ids, new_scores = p.named_first(sentence, ids, scores)
+    assert [p.formulas.decode(t) for t in new_ids[0].tolist()][:3] == [formulas[i]
+                                                                       for i in (1, 0, 2)]
+    assert new_scores[0].tolist()[:3] == [-2.0, -1.0, -3.0]  # the empty slot stays last
+    assert p.named_first(["get the apple"], ids, scores)[1][0, 0] == -1.0  # only the apple
+    torch.save(p.payload(), tmp_path / "p.pt")
+    assert load_parser(tmp_path / "p.pt").atom_names == p.atom_names
+
+
 def test_actor_in_a_parse_env_rollout_and_log_prob_recomputation():
     p = small_parser()
     sentences = ["get the apple", "go to the flag"]

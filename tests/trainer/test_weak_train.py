@@ -9,6 +9,8 @@ import torch
 from _weak_tiny import TINY_COMMANDS, cfg, write_tiny_commands
 
 from ltl_torchrl.data import generate, write_commands
+from ltl_torchrl.ltl.symbols import BASE_ATOMS
+from ltl_torchrl.models import load_parser
 from ltl_torchrl.trainer.__main__ import run_stage
 from ltl_torchrl.trainer.common import ConfigError, run_tag
 from ltl_torchrl.trainer.weak import schedule, without_formulas
@@ -29,7 +31,9 @@ def data_dir(tmp_path_factory):
     ("iml", {"describe": 1.0, "memory_keep": 8, "edits": 2}),  # ... and searched around
     ("iml", {"reward": "rational", "early_factor": 0.01, "mine": 8}),  # the rational reward
     ("iml", {"reward": "rational", "early_factor": 0.01, "mine": 8, "lexicon": 1.0,
-             "weighting": "best"}),  # ... its ties broken by the words (the release's recipe)
+             "weighting": "best"}),  # ... its ties broken by the words
+    ("iml", {"reward": "rational", "early_factor": 0.01, "mine": 8, "lexicon": 1.0,
+             "weighting": "best", "named_atoms": True}),  # ... and named atoms (the release)
 ])
 def test_tiny_weak_run_raises_validation_exec(data_dir, tmp_path, method, weak):
     result = run_stage("parser", cfg(data_dir, tmp_path, method, method=method, weak=weak))
@@ -47,6 +51,10 @@ def test_tiny_weak_run_raises_validation_exec(data_dir, tmp_path, method, weak):
     if weak.get("mine"):  # the mined formulas seeded the memory before the first fit
         first = result["history"][0]
         assert first["train/mined"] > 0 and first["train/mine_added"] > 0, first
+    if weak.get("named_atoms"):  # the object words name their atoms; the export keeps them
+        names = load_parser(tmp_path / f"{method}.pt").atom_names
+        objects = {w: a for w, a in names.items() if w in BASE_ATOMS}  # 12 commands: some noise
+        assert len(objects) >= 3 and all(w == a for w, a in objects.items()), names
     if weak.get("lexicon"):  # the lexicon was fitted and ranked the memory every epoch
         assert all(h["train/lexicon_s"] > 0 for h in result["history"]), result["history"]
     if weak.get("edits"):  # the local search found accepted neighbours the memory kept
