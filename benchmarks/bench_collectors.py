@@ -29,7 +29,7 @@ from ltl_torchrl.data.demonstrators import RationalScorer
 from ltl_torchrl.envs.parse_env import FormulaRewards, worker_parse_env
 from ltl_torchrl.losses.a2c import A2CConfig, PlannerA2C
 from ltl_torchrl.models import Parser, ParserConfig, WordVocab, load_planner, make_parser_actor
-from ltl_torchrl.models.planner import make_planner_actor_critic
+from ltl_torchrl.models.planner_modules import make_planner_actor_critic
 from ltl_torchrl.models.sampling import ScheduledActor
 from ltl_torchrl.trainer.planner_utils import EnvConfig, env_factory
 

@@ -98,10 +98,13 @@ train:
   total_frames: 5000000
   max_minutes: 0  # A2C/PPO budget after imitation (resumes count); 0: none, as for every
                   # imitation-trained planner in checkpoints/ (fine-tuning measured neutral to
-                  # harmful, docs/planner.md); RL only (checkpoints/planner-a2c.pt): 42
+                  # harmful, with the behaviour-cloning term level: configs/planner_rl.yaml,
+                  # docs/planner.md); RL only (checkpoints/planner-a2c.pt): 42
   minibatches: 16  # 16 updates of 128 frames per 2048-frame batch (released: 1 update)
   epochs: 2  # passes over each batch (checkpoints/planner-a2c.pt: 1)
   entropy_coeff_final: 0.01
+  bc_coeff: 0.0  # > 0: each RL update also imitates a replay-buffer batch of oracle
+                 # demonstrations with this weight (configs/planner_rl.yaml)
 
 eval:
   interval: 25

@@ -66,7 +66,7 @@ from torchrl.modules import set_recurrent_mode
 from torchrl.objectives import A2CLoss, ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from ltl_torchrl.models.planner import PlannerActorCritic
+from ltl_torchrl.models.planner_modules import PlannerActorCritic
 
 __all__ = ["LOSS_KEYS", "A2CConfig", "PlannerA2C"]
 

@@ -14,15 +14,17 @@ from ltl_torchrl.models.planner import (
     HIDDEN_KEY,
     OUT_KEY,
     CompositionalPlanner,
-    PlannerActorCritic,
     PlannerConfig,
-    PlannerTrunk,
     flatten_observation,
     load_planner,
-    make_planner_actor_critic,
     save_planner,
 )
 from ltl_torchrl.models.planner_api import as_planner_net, planner_formulas, rollout, score
+from ltl_torchrl.models.planner_modules import (
+    PlannerActorCritic,
+    PlannerTrunk,
+    make_planner_actor_critic,
+)
 from ltl_torchrl.models.reward import PlannerScorer
 from ltl_torchrl.models.vocab import WordVocab
 

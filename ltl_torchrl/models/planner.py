@@ -33,48 +33,24 @@ collectors and for values from stored states) and *recurrent* (``[N, T]`` tensor
 over ``T`` from the state stored at ``t = 0``, resetting where ``is_init``; used by losses).
 Select with :class:`torchrl.modules.set_recurrent_mode` or ``default_recurrent_mode``.
 
-TensorDict keys (see also ``docs/design.md``):
-
-- read: ``window [*, 8, 5, 5]``, ``inventory [*, 3]``, ``facing [*, 4]`` (and ``memory
-  [*, 8, 13, 13]`` when ``memory_hidden > 0``), the ``("formula", ...)``
-  entries, ``is_init [*, 1]``, and the recurrent state ``planner_hidden [*, M, G]`` and
-  ``planner_out [*, M, S]`` (zeros where ``is_init``; absent means zeros);
-- written: ``planner_embedding [*, G]``, ``("next", "planner_hidden")`` and
-  ``("next", "planner_out")``; the heads add ``logits [*, 5]``, ``action``, ``action_log_prob``
-  and ``state_value [*, 1]``.
-
-Example:
-    >>> net = CompositionalPlanner()
-    >>> actor_critic = make_planner_actor_critic(net, max_nodes=32)
-    >>> primer = actor_critic.make_tensordict_primer()              # append to the task env
-    >>> policy = actor_critic.get_policy_operator()                 # for collectors
-    >>> critic = actor_critic.get_value_operator()                  # for A2CLoss / GAE
+The TorchRL modules around this network (trunk, primer, actor-critic) are in
+:mod:`ltl_torchrl.models.planner_modules`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import torch
 import torch.nn.functional as F
-from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
 from torch import Tensor, nn
-from torch.distributions import Categorical
-from torchrl.data import Unbounded
-from torchrl.modules import (
-    ActorValueOperator,
-    OneHotCategorical,
-    ProbabilisticActor,
-    ValueOperator,
-    recurrent_mode,
-)
 
 from ltl_torchrl.envs import world as W
-from ltl_torchrl.envs.formula_tensors import ARITY, FORMULA_KEY, NODE_VOCAB
+from ltl_torchrl.envs.formula_tensors import ARITY, NODE_VOCAB
+from ltl_torchrl.models.planner_schedule import PerType, Schedule, cat_rows
 from ltl_torchrl.runtime import save_checkpoint, verify_checksum
 
 __all__ = [
@@ -86,12 +62,9 @@ __all__ = [
     "OBS_KEYS",
     "OUT_KEY",
     "CompositionalPlanner",
-    "PlannerActorCritic",
     "PlannerConfig",
-    "PlannerTrunk",
     "flatten_observation",
     "load_planner",
-    "make_planner_actor_critic",
     "save_planner",
 ]
 
@@ -156,94 +129,6 @@ class PlannerConfig:
         d = self.to_dict()
         d.pop("detach_state")
         return d
-
-
-def _cat(xs: Sequence[Tensor]) -> Tensor:
-    return xs[0] if len(xs) == 1 else torch.cat(xs)
-
-
-class _PerType(NamedTuple):
-    """The stacked per-type parameters of :class:`CompositionalPlanner`, split by type."""
-
-    obs_weight: tuple[Tensor, ...]
-    obs_bias: tuple[Tensor, ...]
-    gru_w_obs: tuple[Tensor, ...]
-    gru_w_parent: tuple[Tensor, ...]
-    gru_w_child: tuple[Tensor, ...]
-    gru_b_ih: tuple[Tensor, ...]
-    gru_w_hh: tuple[Tensor, ...]
-    gru_b_hh: tuple[Tensor, ...]
-    combine_weight: tuple[Tensor, ...]
-    combine_bias: tuple[Tensor, ...]
-    out_weight: tuple[Tensor, ...]
-    out_bias: tuple[Tensor, ...]
-
-
-class _Schedule:
-    """Where every valid node of an ``[N, M]`` batch of trees goes in one planner step.
-
-    Nodes are sorted by ``(height, type)``: ``idx [n]`` are their flat indices ``row * M + pos``,
-    ``levels`` a list of ``(start, end, [(type, start, end), ...])`` slices of that order.
-    ``child_pos [n, 2]`` / ``parent_flat [n]`` locate children (in the sorted order, ``n`` = none)
-    and parents (flat, ``N * M`` = none); ``root_pos [N]`` is each row's root in sorted order and
-    ``inv [N * M]`` each flat node's sorted position (``n`` for padding). The distinct
-    (type, row) pairs, sorted by type into ``pair_groups``, have rows ``pair_row``;
-    ``node_pair [n]`` is each node's pair.
-    """
-
-    def __init__(self, op: Tensor, children: Tensor, parent: Tensor, height: Tensor,
-                 num_nodes: Tensor, num_types: int):
-        n_rows, m = op.shape
-        k = num_types
-        flat_size = n_rows * m
-        pad_key = m * k
-        key = torch.where(op >= 0, height * k + op, pad_key).reshape(-1)
-        perm = torch.sort(key, stable=True).indices
-        counts = torch.bincount(key, minlength=pad_key + 1).tolist()  # host sync
-        n = flat_size - counts[pad_key]
-        levels: list[tuple[int, int, list[tuple[int, int, int]]]] = []
-        start = 0
-        for h in range(m):
-            groups = []
-            level_start = start
-            for t in range(k):
-                c = counts[h * k + t]
-                if c:
-                    groups.append((t, start, start + c))
-                    start += c
-            if groups:
-                levels.append((level_start, start, groups))
-            if start == n:
-                break
-        dev = op.device
-        idx = perm[:n]
-        row = torch.div(idx, m, rounding_mode="floor")
-        inv = torch.empty_like(perm)
-        inv[perm] = torch.arange(flat_size, device=dev)
-        inv = inv.clamp_(max=n)  # padding nodes -> the zero row
-        ch = children.reshape(-1, 2)[idx]
-        ch_flat = (row * m).unsqueeze(1) + ch.clamp(min=0)
-        par = parent.reshape(-1)[idx]
-        op_s = op.reshape(-1)[idx]
-        # distinct (type, row) pairs, type-major: the observation encoding is per pair
-        pairs, self.node_pair = torch.unique(op_s * n_rows + row, return_inverse=True)
-        pair_type = torch.div(pairs, n_rows, rounding_mode="floor")
-        self.pair_row = pairs - pair_type * n_rows
-        self.pair_groups = []
-        start = 0
-        for t, c in enumerate(torch.bincount(pair_type, minlength=k).tolist()):  # host sync
-            if c:
-                self.pair_groups.append((t, start, start + c))
-                start += c
-        self.group_sizes = [hi - lo for _, _, groups in levels for _, lo, hi in groups]
-        self.n = n
-        self.idx = idx
-        self.inv = inv
-        self.levels = levels
-        self.child_pos = torch.where(ch >= 0, inv[ch_flat], n)
-        self.parent_flat = torch.where(par >= 0, row * m + par, flat_size)
-        self.root_pos = inv[torch.arange(n_rows, device=dev) * m + num_nodes - 1]
-        self.shape = (n_rows, m)
 
 
 class CompositionalPlanner(nn.Module):
@@ -393,15 +278,15 @@ class CompositionalPlanner(nn.Module):
         d = self.config.obs_dim
         return torch.cat([obs[:, :d], torch.relu(self.memory_encoder(obs[:, d:]))], -1)
 
-    def per_type(self) -> _PerType:
+    def per_type(self) -> PerType:
         """The stacked parameters split by type (``unbind``), for one or more steps.
 
         Indexing a stacked parameter per group would cost a full-size gradient per use in the
         backward pass; one ``unbind`` per forward costs one.
         """
-        return _PerType(*(getattr(self, name).unbind(0) for name in _PerType._fields))
+        return PerType(*(getattr(self, name).unbind(0) for name in PerType._fields))
 
-    def obs_gates(self, obs: Tensor, sched: _Schedule, w: _PerType | None = None) -> Tensor:
+    def obs_gates(self, obs: Tensor, sched: Schedule, w: PerType | None = None) -> Tensor:
         """The GRU input gates from the observation, per node: ``[N, D] -> [n, 3G]``.
 
         ``gru_w_obs[k] · relu(obs_weight[k] · obs + obs_bias[k]) + gru_b_ih[k]``, computed once
@@ -418,13 +303,13 @@ class CompositionalPlanner(nn.Module):
         return gates.index_select(0, sched.node_pair)
 
     def schedule(self, op: Tensor, children: Tensor, parent: Tensor, height: Tensor,
-                 num_nodes: Tensor) -> _Schedule:
+                 num_nodes: Tensor) -> Schedule:
         """The evaluation order of a batch of trees (reusable while the trees do not change)."""
-        return _Schedule(op, children, parent, height, num_nodes, len(self.arity))
+        return Schedule(op, children, parent, height, num_nodes, len(self.arity))
 
-    def step(self, obs: Tensor, sched: _Schedule, hidden: Tensor | None = None,
+    def step(self, obs: Tensor, sched: Schedule, hidden: Tensor | None = None,
              out: Tensor | None = None, is_init: Tensor | None = None,
-             w: _PerType | None = None) -> tuple[Tensor, Tensor, Tensor]:
+             w: PerType | None = None) -> tuple[Tensor, Tensor, Tensor]:
         """One step for ``N`` rows.
 
         Args:
@@ -477,9 +362,9 @@ class CompositionalPlanner(nn.Module):
                     gi = torch.addmm(gi, comb, w.gru_w_child[ko].t())
                 gi_parts.append(gi)
                 gh_parts.append(F.linear(h_prev_g[j + q], w.gru_w_hh[k], w.gru_b_hh[k]))
-            h_old = _cat(h_prev_g[j: j + len(groups)])
-            i_r, i_z, i_n = _cat(gi_parts).chunk(3, dim=1)
-            h_r, h_z, h_n = _cat(gh_parts).chunk(3, dim=1)
+            h_old = cat_rows(h_prev_g[j: j + len(groups)])
+            i_r, i_z, i_n = cat_rows(gi_parts).chunk(3, dim=1)
+            h_r, h_z, h_n = cat_rows(gh_parts).chunk(3, dim=1)
             r = torch.sigmoid(i_r + h_r)
             z = torch.sigmoid(i_z + h_z)
             cand = torch.tanh(i_n + r * h_n)
@@ -488,7 +373,7 @@ class CompositionalPlanner(nn.Module):
                 F.linear(h, w.out_weight[k], w.out_bias[k])
                 for h, (k, _, _) in zip(h_new.split(level_sizes), groups, strict=True)
             ]
-            out_buf[a:b] = _cat(outs)
+            out_buf[a:b] = cat_rows(outs)
             hs.append(h_new)
             j += len(groups)
         h_buf = torch.cat([*hs, obs.new_zeros(1, g)])  # row n = zeros, for padding
@@ -560,153 +445,6 @@ def _check_config(stored: PlannerConfig, own: PlannerConfig) -> None:
     if diff:
         detail = ", ".join(f"{k}: stored {x!r} vs planner {y!r}" for k, (x, y) in diff.items())
         raise ValueError(f"planner weights are from another architecture ({detail})")
-
-
-# ---------------------------------------------------------------------- TensorDict modules
-class PlannerTrunk(TensorDictModuleBase):
-    """The planner as a TensorDict module: observation, trees and state in; embedding and
-    next state out (keys in the module docstring). Heads are separate modules
-    (:func:`make_planner_actor_critic`).
-
-    Args:
-        net: the :class:`CompositionalPlanner`.
-        max_nodes: ``M``, the node padding of the env's ``"formula"`` entries (for the primer).
-        default_recurrent_mode: mode when no :class:`~torchrl.modules.set_recurrent_mode` is
-            active (``False``: one step per call).
-    """
-
-    def __init__(self, net: CompositionalPlanner, max_nodes: int,
-                 default_recurrent_mode: bool = False):
-        super().__init__()
-        self.net = net
-        self.max_nodes = max_nodes
-        self._recurrent_mode = default_recurrent_mode
-        memory = [MEMORY_KEY] if net.uses_memory else []
-        self.in_keys = [*OBS_KEYS, *memory, *((FORMULA_KEY, f) for f in TREE_FIELDS),
-                        HIDDEN_KEY, OUT_KEY, "is_init"]
-        self.out_keys = [EMBED_KEY, ("next", HIDDEN_KEY), ("next", OUT_KEY)]
-
-    @property
-    def recurrent_mode(self) -> bool:
-        rm = recurrent_mode()
-        return bool(self._recurrent_mode) if rm is None else rm
-
-    def make_tensordict_primer(self):
-        """A :class:`~torchrl.envs.TensorDictPrimer` declaring the recurrent state to the env."""
-        from torchrl.envs import TensorDictPrimer
-
-        c = self.net.config
-        return TensorDictPrimer(
-            {
-                HIDDEN_KEY: Unbounded(shape=(self.max_nodes, c.rnn_hidden)),
-                OUT_KEY: Unbounded(shape=(self.max_nodes, c.out_state)),
-            },
-            expand_specs=True,
-        )
-
-    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        if self.recurrent_mode:
-            return self._forward_sequence(tensordict)
-        return self._forward_step(tensordict)
-
-    def _inputs(self, td: TensorDictBase, lead: int):
-        """Inputs flattened to ``lead`` leading dims taken from ``td.batch_size``."""
-        nb = td.batch_dims
-        shape = td.batch_size[:nb - lead + 1].numel(), *td.batch_size[nb - lead + 1:]
-
-        def get(key):
-            x = td.get(key, None)
-            return None if x is None else x.reshape(*shape, *x.shape[nb:])
-
-        obs = flatten_observation(*(get(k) for k in OBS_KEYS),
-                                  get(MEMORY_KEY) if self.net.uses_memory else None)
-        tree = {f: get((FORMULA_KEY, f)) for f in TREE_FIELDS}
-        hidden, out, is_init = get(HIDDEN_KEY), get(OUT_KEY), get("is_init")
-        if hidden is not None and is_init is None:
-            raise KeyError("PlannerTrunk needs 'is_init' (add torchrl.envs.InitTracker to the env)")
-        return obs, tree, hidden, out, is_init
-
-    def _forward_step(self, td: TensorDictBase) -> TensorDictBase:
-        obs, tree, hidden, out, is_init = self._inputs(td, lead=1)
-        sched = self.net.schedule(*(tree[f] for f in TREE_FIELDS))
-        emb, hidden, out = self.net.step(obs, sched, hidden, out, is_init)
-        b = td.batch_size
-        td.set(EMBED_KEY, emb.reshape(*b, -1))
-        td.set(("next", HIDDEN_KEY), hidden.reshape(*b, *hidden.shape[1:]))
-        td.set(("next", OUT_KEY), out.reshape(*b, *out.shape[1:]))
-        return td
-
-    def _forward_sequence(self, td: TensorDictBase) -> TensorDictBase:
-        if td.batch_dims == 0:
-            raise ValueError("recurrent mode needs a tensordict with a time dimension")
-        squeeze = td.batch_dims == 1
-        view = td.unsqueeze(0) if squeeze else td
-        obs, tree, hidden, out, is_init = self._inputs(view, lead=2)
-        emb, hs, os_ = self.net.unroll(
-            obs, tree,
-            None if hidden is None else hidden[:, 0],
-            None if out is None else out[:, 0],
-            is_init,
-        )
-        b = td.batch_size
-        td.set(EMBED_KEY, emb.reshape(*b, -1))
-        td.set(("next", HIDDEN_KEY), hs.reshape(*b, *hs.shape[2:]))
-        td.set(("next", OUT_KEY), os_.reshape(*b, *os_.shape[2:]))
-        return td
-
-
-class PlannerActorCritic(ActorValueOperator):
-    """:class:`ActorValueOperator` of the planner: trunk, policy head, value head.
-
-    Differs from the base class in :meth:`get_value_operator`, whose output is only
-    ``state_value``: it leaves the stored recurrent state alone, and under
-    ``GAE(..., skip_existing=True)`` it is skipped when values are already present (the
-    step-by-step value workaround of ``docs``/torchrl notes).
-    """
-
-    @property
-    def trunk(self) -> PlannerTrunk:
-        return self.module[0]
-
-    def make_tensordict_primer(self):
-        """The trunk's primer (:meth:`PlannerTrunk.make_tensordict_primer`)."""
-        return self.trunk.make_tensordict_primer()
-
-    def get_value_operator(self) -> TensorDictSequential:
-        return TensorDictSequential(self.module[0], self.module[2],
-                                    selected_out_keys=["state_value"])
-
-
-def make_planner_actor_critic(net: CompositionalPlanner, max_nodes: int,
-                              action: str = "categorical", action_spec=None,
-                              default_recurrent_mode: bool = False) -> PlannerActorCritic:
-    """Trunk + policy head + value head as a TorchRL :class:`ActorValueOperator`.
-
-    Args:
-        net: the planner network (its ``actor``/``critic`` layers become the heads).
-        max_nodes: ``M`` of the env's formula tensors.
-        action: ``"categorical"`` (``action [*]`` int64, CraftEnv's default) or ``"one_hot"``
-            (``action [*, 5]``, for ``CraftEnv(one_hot_actions=True)``).
-        action_spec: the env's action spec (optional).
-
-    ``.get_policy_operator()`` is a :class:`ProbabilisticActor` writing ``logits``, ``action``
-    and ``action_log_prob`` (and the next recurrent state); ``.get_value_operator()`` writes
-    ``state_value``. Append ``.make_tensordict_primer()`` to the env.
-    """
-    dists = {"categorical": Categorical, "one_hot": OneHotCategorical}
-    if action not in dists:
-        raise ValueError(f"action must be one of {sorted(dists)}, got {action!r}")
-    trunk = PlannerTrunk(net, max_nodes, default_recurrent_mode=default_recurrent_mode)
-    policy = ProbabilisticActor(
-        TensorDictModule(net.actor, in_keys=[EMBED_KEY], out_keys=["logits"]),
-        in_keys=["logits"],
-        out_keys=["action"],
-        spec=action_spec,
-        distribution_class=dists[action],
-        return_log_prob=True,
-    )
-    value = ValueOperator(net.critic, in_keys=[EMBED_KEY])
-    return PlannerActorCritic(trunk, policy, value)
 
 
 # ---------------------------------------------------------------------- checkpoints

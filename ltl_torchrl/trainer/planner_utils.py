@@ -43,13 +43,7 @@ from ltl_torchrl.envs.formula_tensors import FORMULA_KEY, FormulaTrees, tree_ten
 from ltl_torchrl.envs.maps import Map, layout_to_maps, maps_to_layout
 from ltl_torchrl.envs.task import CraftTaskEnv
 from ltl_torchrl.ltl import CLASSES, Formula, ground, parse, sample_formula, sample_general
-from ltl_torchrl.models.planner import (
-    CompositionalPlanner,
-    PlannerActorCritic,
-    PlannerConfig,
-    PlannerTrunk,
-    make_planner_actor_critic,
-)
+from ltl_torchrl.models.planner import CompositionalPlanner, PlannerConfig
 from ltl_torchrl.models.planner_api import rollout
 from ltl_torchrl.models.planner_episodes import (  # re-exported: the training loop's evaluation
     EVAL_SETS,  # noqa: F401
@@ -60,6 +54,11 @@ from ltl_torchrl.models.planner_episodes import (  # re-exported: the training l
     success_table,  # noqa: F401
     uniform_policy,  # noqa: F401
     write_items,  # noqa: F401
+)
+from ltl_torchrl.models.planner_modules import (
+    PlannerActorCritic,
+    PlannerTrunk,
+    make_planner_actor_critic,
 )
 
 

@@ -8,7 +8,7 @@ import torch
 from torchrl.envs.utils import check_env_specs
 
 from ltl_torchrl.envs import CraftTaskEnv, Map
-from ltl_torchrl.envs.task import _TransitionTable
+from ltl_torchrl.envs.subgoals import TransitionTable
 from ltl_torchrl.ltl import DFA, accepts, ground, parse, sample_mixed
 from ltl_torchrl.ltl.symbols import ACTIONS, PROPOSITIONS
 
@@ -153,7 +153,7 @@ def test_set_state_keeps_formula_ids():
 def test_transition_table_matches_the_dfa():
     f = ground(parse("(apple U tree) & F (pear | house)"))
     dfa = DFA(f)
-    table = _TransitionTable(torch.device("cpu"))
+    table = TransitionTable(torch.device("cpu"))
     table.add_formula(dfa)
     g = torch.Generator().manual_seed(0)
     n = 256
@@ -179,7 +179,7 @@ def test_transition_table_matches_the_dfa():
 
 # ------------------------------------------------------------------------ reward shaping
 def _subgoals(formula: str) -> dict:
-    from ltl_torchrl.envs.task import subgoal_distances
+    from ltl_torchrl.envs.subgoals import subgoal_distances
 
     return subgoal_distances(DFA(ground(parse(formula))))
 

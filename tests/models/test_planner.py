@@ -18,9 +18,9 @@ from ltl_torchrl.models.planner import (
     PlannerConfig,
     flatten_observation,
     load_planner,
-    make_planner_actor_critic,
     save_planner,
 )
+from ltl_torchrl.models.planner_modules import make_planner_actor_critic
 
 TREE = ("op", "children", "parent", "height", "num_nodes")
 

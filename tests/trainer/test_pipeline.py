@@ -167,3 +167,19 @@ def test_planner_yamls_are_the_recipes_of_the_committed_planners(config_name, re
     cfg.dagger.samples += 1
     assert recipe_differences(cfg, stored) == ["dagger.samples"]
     assert cfg.run.export == f"checkpoints/{released}.pt"
+
+
+def test_the_planner_rl_yaml_fine_tunes_the_release_into_runs():
+    """`--config-name planner_rl`: PPO with the behaviour-cloning term from the released
+    planner, failure-weighted classes, exporting under runs/ (never over a release)."""
+    from ltl_torchrl.trainer.common import validate
+    from ltl_torchrl.trainer.stages import stage_module
+
+    raw = _compose("planner_rl")
+    raw.pop("stage")
+    cfg = validate(raw, stage_module("planner").Config, "planner")
+    assert cfg.model.init == "checkpoints/planner.pt" and cfg.loss.kind == "ppo"
+    assert cfg.train.bc_coeff > 0 and cfg.imitation.epochs == 0 and cfg.dagger.rounds == 0
+    weights = cfg.env.class_weights
+    assert max(weights, key=weights.get) == "safety"
+    assert cfg.run.export.startswith("runs/")

@@ -7,7 +7,8 @@ import torch
 from omegaconf import OmegaConf
 
 from ltl_torchrl.models import CompositionalPlanner
-from ltl_torchrl.trainer.planner import Config, episode_stats, run
+from ltl_torchrl.trainer.planner import Config, run
+from ltl_torchrl.trainer.planner_state import episode_stats
 from ltl_torchrl.trainer.planner_utils import EnvConfig, make_env
 
 

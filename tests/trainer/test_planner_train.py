@@ -193,8 +193,8 @@ def test_demonstrations_relabelled_by_the_expert_resume_chunk_by_chunk(tmp_path,
     """``imitation.labels=expert``: the oracle's trajectories keep their actions and get the
     expert's labels (``expert_labels``), cached chunk by chunk, so an interrupted labelling
     resumes at its first missing chunk and ends with the labels of an uninterrupted one."""
-    from ltl_torchrl.trainer import planner as planner_mod
-    from ltl_torchrl.trainer.planner import oracle_demos, relabelled_demos
+    from ltl_torchrl.trainer import planner_imitation as planner_mod
+    from ltl_torchrl.trainer.planner_imitation import oracle_demos, relabelled_demos
 
     cfg = tiny(tmp_path, **{"imitation.demos": 20, "imitation.batch_size": 8,
                             "imitation.epochs": 1, "imitation.labels": "expert",
@@ -270,6 +270,39 @@ def test_model_init_starts_from_another_runs_planner_file(tmp_path):
         run(tiny(tmp_path, "wider", **idle, **{"model.init": teacher, "model.rnn_hidden": 96}))
     with pytest.raises(ConfigError, match="model.init=.*no such file"):
         run(tiny(tmp_path, "none", **idle, **{"model.init": str(tmp_path / "nope.pt")}))
+
+
+def test_the_behaviour_cloning_term_holds_rl_to_the_oracle(tmp_path):
+    """``train.bc_coeff``: RL from an imitation-trained planner with an entropy bonus that drags
+    the policy to uniform forgets the oracle's actions (their NLL on the demonstrations rises);
+    the same RL with the replay-buffer behaviour-cloning term keeps them (the NLL falls)."""
+    from ltl_torchrl.losses.imitation import PlannerImitation
+    from ltl_torchrl.models.planner import load_planner
+    from ltl_torchrl.trainer.planner_imitation import oracle_demos
+
+    demos = {"imitation.demos": 64, "imitation.batch_size": 16}
+    base = str(tmp_path / "base.pt")
+    cfg = tiny(tmp_path, "base", **demos, **{"imitation.epochs": 8, "imitation.lr": 3e-3,
+                                             "train.total_frames": 0, "run.export": base})
+    run(cfg)
+    oracle = oracle_demos(cfg, tmp_path / "base")
+
+    def nll(name: str) -> float:
+        with torch.no_grad():
+            net = load_planner(tmp_path / f"{name}.pt")
+            return float(PlannerImitation(net)(oracle)["loss_imitation"])
+    after = {}
+    for bc in (0.0, 5.0):
+        cfg = tiny(tmp_path, f"rl{bc}", iterations=20, n_envs=8, steps=8, **demos, **{
+            "model.init": base, "loss.entropy_coeff": 1.0, "optim.name": "adam",
+            "optim.lr": 3e-3, "train.bc_coeff": bc, "run.export": str(tmp_path / f"rl{bc}.pt")})
+        run(cfg)
+        after[bc] = nll(f"rl{bc}")
+    start = nll("base")
+    assert after[0.0] > start + 0.2 and after[5.0] < start, (start, after)
+    assert list((tmp_path / "rl5.0" / "csv").rglob("loss_bc.csv")), "train/loss_bc is logged"
+    with pytest.raises(ConfigError, match="train.bc_coeff"):
+        run(tiny(tmp_path, "bad", **{"train.bc_coeff": 1.0, "imitation.demos": 0}))
 
 
 def test_export_over_a_planner_of_other_settings_is_refused_before_training(tmp_path):
