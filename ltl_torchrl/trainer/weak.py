@@ -32,7 +32,11 @@ reach it after every update.
   ``weak.lexicon`` λ > 0 a word-alignment :class:`~ltl_torchrl.models.lexicon.Lexicon` is
   fitted by EM to each command's tied best formulas before each fit (and when a run
   resumes), and orders the memory by ``log R + λ log p(x | z)``; the memory then keeps
-  formulas by ``R`` alone (``trainer.weak_memory``).
+  formulas by ``R`` alone (``trainer.weak_memory``). With ``weak.named_atoms`` the atom each
+  word names is learned first from where the training demonstrations go
+  (:func:`~ltl_torchrl.models.lexicon.atom_names`): mining offers formulas over all of a
+  command's named atoms first, and the exported parser keeps the names, so its beam returns
+  first the formulas that name them all (``Parser.named_first``).
 
 Schedules per epoch: the curriculum on the sampling budget (``budget_start`` tokens, +
 ``budget_step`` every ``budget_every`` epochs), ε from ``epsilon`` to ``epsilon_final``, α
