@@ -166,9 +166,11 @@ def run(cfg: Config) -> dict[str, Any]:
             inputs = data.select(*a2c.update_keys, strict=False)  # not the stored next states
             losses = []
             for _ in range(cfg.train.epochs):
-                rows = torch.randperm(data.shape[0]).chunk(cfg.train.minibatches)
-                losses += [rl_step(inputs if cfg.train.minibatches == 1 else inputs[r])
-                           for r in rows]
+                if cfg.train.minibatches == 1:  # the whole batch; no permutation drawn
+                    losses.append(rl_step(inputs))
+                else:
+                    rows = torch.randperm(data.shape[0]).chunk(cfg.train.minibatches)
+                    losses += [rl_step(inputs[r]) for r in rows]
             update_time = time.perf_counter() - t0
             if collector is not None and cfg.collector.kind != "single":
                 collector.update_policy_weights_()
