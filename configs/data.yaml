@@ -5,7 +5,7 @@ defaults:
 
 stage: data
 out: data/${variant}        # relative paths are from the repo root
-variant: machine            # machine | open
+variant: machine            # machine | open | everyday
 seed: 0
 num_commands: 1000
 demos: 3

@@ -15,7 +15,6 @@ from .dataset import (
     PAPER_STATS,
     VARIANTS,
     Dataset,
-    assign_splits,
     dataset_stats,
     generate,
     stats_table,
@@ -41,6 +40,7 @@ from .io import (
 )
 from .oracle import Solution, TransitionCache, solve, solve_batch
 from .replay import replay_actions, replay_many
+from .splits import assign_splits
 
 __all__ = [
     "MACHINE_GRAMMAR", "OPEN_GRAMMAR", "PAPER_STATS", "SPLITS", "VARIANTS", "Command", "Dataset",

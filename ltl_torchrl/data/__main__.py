@@ -1,7 +1,8 @@
 """``python -m ltl_torchrl.data``: generate, describe and check datasets.
 
     python -m ltl_torchrl.data generate --out DIR [--seed S] [--num-commands N] [--demos K]
-                                        [--variant machine|open] [--max-tries R] [--negation]
+                                        [--variant machine|open|everyday]
+                                        [--max-tries R] [--negation]
     python -m ltl_torchrl.data stats DIR
     python -m ltl_torchrl.data check FILE [FILE ...] [--require-formula]
 

@@ -5,7 +5,8 @@ Generation (:func:`generate`), from one seed (a ``random.Random`` for commands a
 two ``torch.Generator`` derived from it for maps and for the oracle's tie-breaking):
 
 1. Sample ``num_commands`` distinct sentences with their formulas from the grammar (``machine``:
-   paper Appendix A; ``open``: the open-lexicon paraphrase grammar).
+   paper Appendix A; ``open``: the open-lexicon paraphrase grammar; ``everyday``: the open one
+   with sequencing and until common, and words that only test sentences say).
 2. For every command, draw maps by the docs/spec.md §2.5 rules with the formula's objects
    required, and ask the oracle for the shortest demonstration of the *grounded* formula. A map
    is redrawn when there is none within the horizon or when the formula already holds at step
@@ -41,13 +42,14 @@ from ltl_torchrl.envs.maps import layout_to_maps
 from ltl_torchrl.ltl import BASE_ATOMS, CLASSES, PAPER_CLASS_COUNTS, accepts_cached, ground, parse
 
 from .grammar import load_grammar, tokenize
+from .grammars.everyday import HELD_OUT
+from .heldout_words import hold_out_words
 from .io import SPLITS, Command, Demo, write_commands, write_json
 from .oracle import TransitionCache, solve_batch
+from .splits import assign_splits
 
-VARIANTS = ("machine", "open")
-SPLIT_FRACTIONS = {"train": 0.70, "val": 0.15, "test": 0.15}
+VARIANTS = ("machine", "open", "everyday")
 DEFAULT_MAX_TRIES = 30  # maps drawn for one command before it is replaced
-SHORTFALL_TOLERANCE = 0.05  # a split may end this much below its size rather than share formulas
 PAPER_STATS = {  # paper §5 / Table 1, the 1,000 machine-generated commands
     "num_commands": 1000,
     "classes": dict(PAPER_CLASS_COUNTS),
@@ -100,7 +102,8 @@ def generate(
     Args:
         num_commands: commands in the dataset (paper: 1,000).
         demos: environments with a demonstration per command (paper: 3).
-        variant: ``"machine"`` or ``"open"`` grammar.
+        variant: ``"machine"``, ``"open"`` or ``"everyday"`` grammar; ``everyday`` also holds
+            words out of training (:mod:`ltl_torchrl.data.heldout_words`).
         seed: the one seed of every random choice.
         max_tries: maps drawn for a command before it is replaced by a new sample.
         horizon: longest demonstration (docs/spec.md §2.7: 20 steps).
@@ -199,6 +202,9 @@ def generate(
     splits = {
         name: [c for c, a in zip(commands, assignment, strict=True) if a == name] for name in SPLITS
     }
+    held_out = None
+    if variant == "everyday":
+        splits, held_out = hold_out_words(splits, HELD_OUT, rng)
 
     stats = {
         "seed": seed,
@@ -219,6 +225,8 @@ def generate(
             "commands_resampled_by_class": {c: resampled[c] for c in CLASSES},
         },
     }
+    if held_out is not None:
+        stats["held_out_words"] = held_out
     if phrasings is not None:
         test_keys = {p for p, a in zip(phrasings, assignment, strict=True) if a == "test"}
         train_keys = {p for p, a in zip(phrasings, assignment, strict=True) if a == "train"}
@@ -226,156 +234,6 @@ def generate(
         stats["split_overlap"]["test_phrasings_in_train"] = len(test_keys & train_keys)
     keys = {} if phrasings is None else {c.id: p for c, p in zip(commands, phrasings, strict=True)}
     return Dataset(splits, stats, keys)
-
-
-# ---- splits ----------------------------------------------------------------------------------
-
-
-def assign_splits(
-    formulas: Sequence[str],
-    rng: random.Random,
-    phrasings: Sequence[tuple] | None = None,
-    fractions: dict[str, float] = SPLIT_FRACTIONS,
-    strata: Sequence[str] | None = None,
-) -> tuple[list[str], dict]:
-    """A split name per command: sizes by ``fractions`` (val and test rounded, train the rest),
-    with every formula in one split only, unless the sizes force otherwise.
-
-    With ``strata`` (a label per command: ``generate`` uses its class and object count) each
-    stratum is split on its own, in sorted order, so every split keeps the strata's
-    proportions. Holding phrasings out without strata fills test with the rare, long phrasings
-    (docs/weak.md, Ablations: "The open split without strata"). Class and object count are
-    properties of the formula, so the formula guarantees below hold across strata too.
-
-    Commands are grouped by formula (and, when ``phrasings`` are given, also by phrasing key:
-    the connected components of "shares a formula or a phrasing"). Groups are visited in a
-    random order and each goes to the first of test, val that still has room for all of it,
-    else to train. If test or val is still short, it is topped up from train: with phrasings,
-    with whole formula groups whose phrasings are least shared with the rest of train. A split
-    may end up to ``SHORTFALL_TOLERANCE`` (5%) below its size; beyond that (a formula so
-    frequent that the split cannot be filled otherwise) part of a formula group is moved, the
-    one overlap this function allows (and reports).
-
-    Returns the assignment and a report: distinct test formulas, how many of them also occur in
-    train or val, and the same for val against train.
-    """
-    split = ["train"] * len(formulas)
-    groups: dict[str, list[int]] = {}
-    for i, label in enumerate(strata if strata is not None else [""] * len(formulas)):
-        groups.setdefault(label, []).append(i)
-    for label in sorted(groups):
-        idx = groups[label]
-        part = _assign(
-            [formulas[i] for i in idx], rng,
-            None if phrasings is None else [phrasings[i] for i in idx], fractions,
-        )
-        for i, name in zip(idx, part, strict=True):
-            split[i] = name
-    return split, _overlap_report(formulas, split)
-
-
-def _assign(formulas, rng, phrasings, fractions) -> list[str]:
-    """:func:`assign_splits` within one stratum."""
-    n = len(formulas)
-    size = {s: int(n * fractions[s] + 0.5) for s in ("val", "test")}
-    size["train"] = n - size["val"] - size["test"]
-    by_formula: dict[str, list[int]] = {}
-    for i, f in enumerate(formulas):
-        by_formula.setdefault(f, []).append(i)
-    if phrasings is None:
-        units = list(by_formula.values())
-    else:
-        units = _components(formulas, phrasings)
-    rng.shuffle(units)
-    split = ["train"] * n
-    room = {"test": size["test"], "val": size["val"]}
-    for unit in units:
-        for name in ("test", "val"):
-            if len(unit) <= room[name]:
-                for i in unit:
-                    split[i] = name
-                room[name] -= len(unit)
-                break
-    for name in ("test", "val"):
-        if room[name] and phrasings is not None:
-            room[name] = _top_up_by_phrasing(name, room[name], split, by_formula, phrasings, rng)
-        if room[name] > SHORTFALL_TOLERANCE * size[name]:
-            # forced: the formulas left in train come in groups too big for the room, so part
-            # of the largest group moves (the overlap this function allows, and reports)
-            groups = [[i for i in g if split[i] == "train"] for g in by_formula.values()]
-            groups.sort(key=len, reverse=True)
-            for group in groups:
-                take = group[: room[name]]
-                for i in take:
-                    split[i] = name
-                room[name] -= len(take)
-                if not room[name]:
-                    break
-    return split
-
-
-def _components(formulas: Sequence[str], phrasings: Sequence[tuple]) -> list[list[int]]:
-    """Commands linked by a shared formula or a shared phrasing key (union-find)."""
-    parent: dict = {}
-
-    def find(x):
-        parent.setdefault(x, x)
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        return x
-
-    for f, p in zip(formulas, phrasings, strict=True):
-        parent[find(("f", f))] = find(("p", p))
-    groups: dict = {}
-    for i, f in enumerate(formulas):
-        groups.setdefault(find(("f", f)), []).append(i)
-    return list(groups.values())
-
-
-def _top_up_by_phrasing(name, room, split, by_formula, phrasings, rng) -> int:
-    """Move whole formula groups from train to ``name``, greedily: each step moves the group
-    that fits and adds the fewest ``name`` commands whose phrasing is still in train (net of
-    the ``name`` commands whose phrasing it takes out of train); ties at random."""
-    train = Counter(phrasings[i] for i in range(len(split)) if split[i] == "train")
-    held = Counter(phrasings[i] for i in range(len(split)) if split[i] == name)
-    groups = [g for g in by_formula.values() if all(split[i] == "train" for i in g)]
-    order = {id(g): rng.random() for g in groups}
-    while room and groups:
-        best, best_cost = None, None
-        for g in groups:
-            if len(g) > room:
-                continue
-            own = Counter(phrasings[i] for i in g)
-            cost = 0
-            for p, k in own.items():
-                if train[p] > k:
-                    cost += k  # these commands' phrasing stays in train
-                else:
-                    cost -= held[p]  # p leaves train: the held commands with p become unseen
-            key = (cost, order[id(g)])
-            if best_cost is None or key < best_cost:
-                best, best_cost = g, key
-        if best is None:
-            break
-        groups.remove(best)
-        for i in best:
-            split[i] = name
-            train[phrasings[i]] -= 1
-            held[phrasings[i]] += 1
-        room -= len(best)
-    return room
-
-
-def _overlap_report(formulas: Sequence[str], split: Sequence[str]) -> dict:
-    sets = {s: {f for f, a in zip(formulas, split, strict=True) if a == s} for s in SPLITS}
-    return {
-        "test_formulas": len(sets["test"]),
-        "test_formulas_in_train_or_val": len(sets["test"] & (sets["train"] | sets["val"])),
-        "val_formulas": len(sets["val"]),
-        "val_formulas_in_train": len(sets["val"] & sets["train"]),
-        "train_formulas": len(sets["train"]),
-    }
 
 
 # ---- statistics ------------------------------------------------------------------------------

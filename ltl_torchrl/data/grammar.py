@@ -14,7 +14,9 @@ needs one.  Derivations are sampled top-down from a ``random.Random``:
   ``class_weights`` (default: the paper's counts for 1,000 commands, ``PAPER_CLASS_COUNTS``),
   because the paper's class mix is not uniform (its filters by formula length and by
   demonstrability thinned obligation and reactivity);
-- every other choice is uniform over the allowed productions, except that a recursive
+- every other choice is uniform over the allowed productions (or weighted by ``weights``, a
+  factor per child nonterminal, which the everyday grammar uses to make sequencing and until
+  common), except that a recursive
   production (one that can re-derive its own left-hand side) is excluded at depth
   ``>= max_depth`` (the start symbol is depth 0; the default, 2, lets a class combine once,
   ``Safety and Safety``, and lands near the paper's 17.7 ± 8.4 words a sentence);
@@ -129,8 +131,10 @@ class Grammar:
         start: str = "S",
         fresh: tuple[str, ...] = (),
         phrasal: tuple[str, ...] = (),
+        weights: dict[str, float] | None = None,
     ):
         self.start = start
+        self._weights = dict(weights or {})
         self._prods = _parse_rules(rules)
         self._fresh, self._phrasal = frozenset(fresh), frozenset(phrasal)
         by_lhs: dict[str, list[Production]] = {}
@@ -195,6 +199,14 @@ class Grammar:
         """
         return tuple(k for k in derivation if k.split(" -> ")[0] in self._phrasal)
 
+    def weight(self, production: Production) -> float:
+        """The sampling weight of ``production`` among its alternatives: the product of its
+        children's ``weights`` (1 for the unlisted; uniform draws keep their random stream)."""
+        w = 1.0
+        for c in production.children:
+            w *= self._weights.get(c, 1.0)
+        return w
+
     # ---- sampling --------------------------------------------------------------------
     def sample(
         self,
@@ -232,7 +244,8 @@ class Grammar:
             options = [p for p in options if p.key not in self._recursive]
         if sym in self._fresh:
             options = [p for p in options if p.key not in used] or options
-        prod = rng.choice(options)
+        w = [self.weight(p) for p in options]
+        prod = rng.choices(options, w)[0] if any(x != 1.0 for x in w) else rng.choice(options)
         if sym in self._fresh:
             used.add(prod.key)
         kids = [self._expand(c, depth + 1, rng, negation, max_depth, used) for c in prod.children]
@@ -306,9 +319,11 @@ class Grammar:
 
 @cache
 def load_grammar(name: str) -> Grammar:
-    """The named grammar, ``"machine"`` (paper Appendix A) or ``"open"`` (open lexicon)."""
+    """The named grammar: ``"machine"`` (paper Appendix A), ``"open"`` (open lexicon) or
+    ``"everyday"`` (the open one with sequencing and until made common)."""
     mod = import_module(f"ltl_torchrl.data.grammars.{name}")
-    return Grammar(mod.RULES, fresh=mod.FRESH, phrasal=mod.PHRASAL)
+    return Grammar(mod.RULES, fresh=mod.FRESH, phrasal=mod.PHRASAL,
+                   weights=getattr(mod, "WEIGHTS", None))
 
 
 MACHINE_GRAMMAR = load_grammar("machine")

@@ -6,7 +6,7 @@ Design choice — one step, the whole post-order token sequence is the action:
   env would return ``L - 1`` zero rewards and one real one; nothing is gained by bootstrapping
   over a prefix, and an env step per token would run Python parsing once per token.
 - A policy whose distribution samples a sequence autoregressively and teacher-forces in
-  ``log_prob`` (``models.parser.FormulaDistribution``) fits every TorchRL loss that calls
+  ``log_prob`` (``models.parser_actor.FormulaDistribution``) fits every TorchRL loss that calls
   ``actor.get_dist(td).log_prob(action)`` (REINFORCE, PPO-style, custom IML losses): masking
   and ε-dithering live in the distribution; the env only checks and scores.
 - All commands (and all K samples per command, a batch dimension: ``batch_size=[B, K]``)

@@ -23,11 +23,12 @@ from __future__ import annotations
 
 import statistics
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from functools import lru_cache
 
+from ltl_torchrl.data.grammar import tokenize
 from ltl_torchrl.envs.parse_env import accepts_all
-from ltl_torchrl.ltl import Formula, accepts, equivalent, ground
+from ltl_torchrl.ltl import Formula, accepts, construction, equivalent, ground, syntactic_class
 
 METRICS = ("exec", "plan", "seq", "exact")
 
@@ -78,12 +79,31 @@ def plan_episodes(planner, predictions: Sequence[Formula | None], commands: Sequ
     return out
 
 
+def construction_label(formula: Formula, cls: str | None) -> str:
+    """``until`` or ``sequence`` when a part of ``formula`` has that shape
+    (``ltl.construction``; ``until`` first), else the command's class (its syntactic class
+    when it has none, else ``general``)."""
+    parts = {construction(f) for f in formula.subformulas()}
+    found = next((c for c in ("until", "sequence") if c in parts), None)
+    return found or cls or syntactic_class(formula) or "general"
+
+
+def novelty_labels(commands: Sequence, train_sentences: Sequence[str]) -> list[str]:
+    """``unseen word`` for a command that says a word no training sentence says, else
+    ``seen words``."""
+    seen = {w for s in train_sentences for w in tokenize(s)}
+    return ["unseen word" if set(tokenize(c.sentence)) - seen else "seen words"
+            for c in commands]
+
+
 def score_predictions(commands: Sequence, predictions: Sequence[Formula | None],
-                      planner=None, plan: Sequence[Sequence[bool]] | None = None) -> dict:
+                      planner=None, plan: Sequence[Sequence[bool]] | None = None,
+                      groups: Mapping[str, Sequence[str]] | None = None) -> dict:
     """Exec / Plan / Seq / Exact over ``commands`` (``data.Command`` with formulas), overall
     and per class: ``{"overall": {...}, "by_class": {cls: {...}}}``, each with ``n``
     (commands), ``n_envs`` and the four metrics as fractions in [0, 1] (``plan`` only with a
-    ``planner`` or precomputed ``plan`` episode results)."""
+    ``planner`` or precomputed ``plan`` episode results). ``groups`` (a label per command
+    under each name) adds ``by_<name>`` the same way."""
     if plan is None and planner is not None:
         plan = plan_episodes(planner, predictions, commands)
     rows = []
@@ -98,7 +118,12 @@ def score_predictions(commands: Sequence, predictions: Sequence[Formula | None],
         })
     by_class = {cls: _aggregate([r for r in rows if r["cls"] == cls])
                 for cls in sorted({r["cls"] for r in rows})}
-    return {"overall": _aggregate(rows), "by_class": by_class}
+    out = {"overall": _aggregate(rows), "by_class": by_class}
+    for name, labels in (groups or {}).items():
+        out[f"by_{name}"] = {
+            g: _aggregate([r for r, x in zip(rows, labels, strict=True) if x == g])
+            for g in sorted(set(labels))}
+    return out
 
 
 def plan_only(commands: Sequence, traces: Sequence[Sequence]) -> dict:
@@ -142,9 +167,10 @@ def spread(overalls: Sequence[dict]) -> dict:
 
 
 def format_table(reports: dict[str, dict], classes: bool = False,
-                 runs: dict | None = None) -> str:
-    """A markdown table (percent) of ``{row name: score_predictions(...)}``; ``runs`` (a
-    :func:`spread`) adds a last row of mean ± sd over the rows."""
+                 runs: dict | None = None, by: Sequence[str] = ()) -> str:
+    """A markdown table (percent) of ``{row name: score_predictions(...)}``, with rows per
+    class (``classes``) and per label of each grouping in ``by``; ``runs`` (a :func:`spread`)
+    adds a last row of mean ± sd over the rows."""
     head = "| | " + " | ".join(m.capitalize() for m in METRICS) + " |"
     lines = [head, "|---|" + "---:|" * len(METRICS)]
 
@@ -154,8 +180,8 @@ def format_table(reports: dict[str, dict], classes: bool = False,
 
     for name, rep in reports.items():
         lines.append(row(name, rep["overall"]))
-        if classes:
-            lines += [row(f"{name} · {cls}", agg) for cls, agg in rep["by_class"].items()]
+        for group in ("class",) * classes + tuple(by):
+            lines += [row(f"{name} · {g}", agg) for g, agg in rep.get(f"by_{group}", {}).items()]
     if runs is not None:
         cells = [f"{100 * runs[m]['mean']:.1f} ± {100 * runs[m]['sd']:.1f}" if m in runs
                  else "–" for m in METRICS]

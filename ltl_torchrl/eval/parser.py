@@ -7,6 +7,8 @@
     python -m ltl_torchrl.eval parser --objects --split data/machine/test.jsonl [--planner P]
     python -m ltl_torchrl.eval parser --checkpoint checkpoints/parser-seq2seq.pt --split ...
     python -m ltl_torchrl.eval parser --checkpoint runs/a.pt runs/b.pt ... --split ... [--planner P]
+    python -m ltl_torchrl.eval parser --checkpoint P --split data/everyday/test.jsonl \\
+        --by construction --by novelty
 
 A parser checkpoint is decoded with masked beam search (``--decode``, ``--beam``; the beam
 rescored with ``--length-penalty`` / ``--coverage``, GNMT's penalties, off by default) and scored
@@ -27,12 +29,20 @@ import json
 import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 
 import torch
 
 from ltl_torchrl.data import DatasetError, load_commands
 from ltl_torchrl.envs.formula_mask import FormulaMask, random_formulas
-from ltl_torchrl.eval.metrics import format_table, plan_only, score_predictions, spread
+from ltl_torchrl.eval.metrics import (
+    construction_label,
+    format_table,
+    novelty_labels,
+    plan_only,
+    score_predictions,
+    spread,
+)
 from ltl_torchrl.ltl import Atom, Formula, Vocabulary, disj
 from ltl_torchrl.models import Parser, load_planner
 from ltl_torchrl.models.seq2seq import Seq2SeqAgent
@@ -60,12 +70,13 @@ GOLD = {"truth": ("true formulas", lambda f: f), "objects": ("named objects", na
 def evaluate(commands: Sequence, *, parser: Parser | None = None,
              agent: Seq2SeqAgent | None = None, planner=None, decode: str = "beam",
              beam: int = 10, max_len: int | None = None, seed: int = 0,
-             gold: str | None = None, length_penalty: float = 0.0, coverage: float = 0.0
-             ) -> dict:
+             gold: str | None = None, length_penalty: float = 0.0, coverage: float = 0.0,
+             groups: dict[str, list[str]] | None = None) -> dict:
     """The report of one model (``parser``), the seq2seq ``agent``, formulas made from the gold
     ones (``gold="truth"``: the true formulas, the planner's ceiling for Plan; ``"objects"``:
     their :func:`named_objects`), or Random (none of these). ``length_penalty`` and
-    ``coverage`` rescore the parser's beam (``AttnDecoder.beam_search``).
+    ``coverage`` rescore the parser's beam (``AttnDecoder.beam_search``); ``groups`` are
+    :func:`score_predictions`'s.
 
     Raises ``ValueError`` for a beam or a length budget below 1 (``max_len=None``: the
     model's own)."""
@@ -95,7 +106,7 @@ def evaluate(commands: Sequence, *, parser: Parser | None = None,
         else:
             preds = random_predictions(len(commands), max_len or 20, seed)
             name = "random"
-        report = score_predictions(commands, preds, planner=planner)
+        report = score_predictions(commands, preds, planner=planner, groups=groups)
         report["model"] = name
         report["predictions"] = [str(p) for p in preds]
     report["seconds"] = time.perf_counter() - start
@@ -113,6 +124,25 @@ def _load_model(path: str | None):
     if kind == "seq2seq":
         return None, Seq2SeqAgent.from_payload(payload)
     raise CheckpointError(f"{path} is a {kind!r} checkpoint; expected a parser or seq2seq one")
+
+
+GROUPINGS = ("construction", "novelty")
+
+
+def groupings(commands: Sequence, split: str, names: Sequence[str]) -> dict[str, list[str]]:
+    """A label per command for each grouping of ``--by`` (novelty reads ``train.jsonl``
+    beside ``split``)."""
+    out = {}
+    for name in dict.fromkeys(names):
+        if name == "construction":
+            out[name] = [construction_label(c.parsed, c.cls) for c in commands]
+        else:
+            train = Path(split).with_name("train.jsonl")
+            if not train.is_file():
+                raise ValueError(f"--by novelty: {train} (the training split beside "
+                                 f"{split}) does not exist")
+            out[name] = novelty_labels(commands, [c.sentence for c in load_commands(train)])
+    return out
 
 
 def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
@@ -134,6 +164,9 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--max-len", type=int, default=None, help="formula length budget")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--classes", action="store_true", help="table rows per class too")
+    p.add_argument("--by", action="append", default=[], choices=GROUPINGS,
+                   help="rows per construction (sequence, until, else the class) or per "
+                        "novelty (a word train.jsonl beside the split never says); repeatable")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     return p
 
@@ -144,6 +177,7 @@ def run(args: argparse.Namespace) -> dict:
     if bool(args.checkpoint) + bool(args.random) + len(gold) != 1:
         raise ValueError("give one of --checkpoint PATH, --random, --truth, --objects")
     commands = load_commands(args.split, require_formula=True)
+    groups = groupings(commands, args.split, args.by)
     paths = args.checkpoint or [None]
     models = [_load_model(path) for path in paths]  # a bad path fails before any scoring
     planner = (load_planner(args.planner)
@@ -154,7 +188,8 @@ def run(args: argparse.Namespace) -> dict:
                           planner=planner if agent is None else None, decode=args.decode,
                           beam=args.beam, max_len=args.max_len, seed=args.seed,
                           gold=gold[0] if gold else None,
-                          length_penalty=args.length_penalty, coverage=args.coverage)
+                          length_penalty=args.length_penalty, coverage=args.coverage,
+                          groups=groups)
         report.update(split=args.split, checkpoint=path, planner=args.planner)
         reports.append(report)
     several = len(reports) > 1
@@ -165,7 +200,7 @@ def run(args: argparse.Namespace) -> dict:
     else:
         names = {(f"{i}. {r['checkpoint']}" if several else r["model"]): r
                  for i, r in enumerate(reports, 1)}
-        print(format_table(names, classes=args.classes, runs=runs))
+        print(format_table(names, classes=args.classes, runs=runs, by=list(groups)))
         seconds = sum(r["seconds"] for r in reports)
         print(f"{len(commands)} commands from {args.split} in {seconds:.1f} s"
               + (f"; Plan with {args.planner}" if planner is not None else ""))

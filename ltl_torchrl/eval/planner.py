@@ -9,7 +9,8 @@
   docs/spec.md §2.5 rules, objects the formula names always placed; the formula must not hold
   at step 0). A formula with no such map among the candidates drawn is reported under
   ``skipped``. Classes
-  are the syntactic ones (``ltl.syntactic_class``), else ``general``.
+  are the syntactic ones (``ltl.syntactic_class``), then the everyday grammar's constructions
+  (``ltl.construction``: ``sequence``, ``until``), else ``general``.
 - ``--split FILE``: JSON Lines with ``formula``, ``class`` (optional) and ``demos: [{"map": ...},
   ...]`` (a dataset split such as ``data/machine/test.jsonl``, or the held-out sets a planner run
   writes to ``runs/<name>/heldout.jsonl``); every demo map is one episode (at most
@@ -36,7 +37,7 @@ import torch
 from ltl_torchrl.data.belief import belief_rollout
 from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.eval.curves import plot_scalars, read_scalars
-from ltl_torchrl.ltl import LTLSyntaxError, parse, syntactic_class
+from ltl_torchrl.ltl import LTLSyntaxError, construction, parse, syntactic_class
 from ltl_torchrl.models.planner import CompositionalPlanner, load_planner
 from ltl_torchrl.models.planner_episodes import (
     GENERAL,
@@ -101,7 +102,8 @@ def items_from_formulas(path: str | Path, episodes: int, seed: int,
         if not hits:
             skipped.append(f"{path}:{number}: {text}")
             continue
-        cls = syntactic_class(parse(text)) or GENERAL
+        f = parse(text)
+        cls = syntactic_class(f) or construction(f) or GENERAL
         items += [EvalItem(text, cls, m, actions) for m, actions in hits]
     return items, skipped
 
@@ -132,7 +134,8 @@ def items_from_split(path: str | Path, episodes: int | None) -> list[EvalItem]:
             raise EvalError(f"{where}: bad map: {err}") from None
         if not maps:
             raise EvalError(f"{where}: no demos")
-        cls = obj.get("class") or syntactic_class(parse(formula)) or GENERAL
+        f = parse(formula)
+        cls = obj.get("class") or syntactic_class(f) or construction(f) or GENERAL
         items += [EvalItem(formula, cls, m) for m in maps]
     if not items:
         raise EvalError(f"split file {p} has no episode")

@@ -27,13 +27,16 @@ from .parser import MAX_FORMULA_SIZE, LTLSyntaxError, from_rpn, parse
 from .progression import normalize, progress
 from .sampling import (
     CLASSES,
+    CONSTRUCTIONS,
     PAPER_CLASS_COUNTS,
+    construction,
     guarantee,
     obligation,
     persistence,
     reactivity,
     recurrence,
     safety,
+    sample_construction,
     sample_formula,
     sample_general,
     sample_mixed,
@@ -62,14 +65,17 @@ from .symbols import (
 from .tokens import BOS, EOS, PAD, Vocabulary
 
 __all__ = [
-    "ACTIONS", "ARITY", "BASE_ATOMS", "BINARY", "BOS", "CLASSES", "CLOSER", "DFA", "EOS",
+    "ACTIONS", "ARITY", "BASE_ATOMS", "BINARY", "BOS", "CLASSES", "CLOSER", "CONSTRUCTIONS",
+    "DFA", "EOS",
     "FACINGS", "FALSE", "FULL", "ITEMS", "LANDMARKS", "MAX_FORMULA_SIZE",
     "MAX_PRODUCT_TRANSITIONS", "OBJECT_IDS", "PAD", "PAPER", "PAPER_CLASS_COUNTS", "PRECEDENCE",
     "PROPOSITIONS", "TRUE", "UNARY", "And", "Atom", "EquivalenceLimitError", "F",
     "Formalism", "Formula", "G", "LTLSyntaxError", "Not", "Or", "U", "Vocabulary", "X",
-    "accepts", "accepts_cached", "conj", "dfa_for", "disj", "distinguishing_trace",
+    "accepts", "accepts_cached", "conj", "construction", "dfa_for", "disj",
+    "distinguishing_trace",
     "equivalent", "final", "first_acceptance_equivalent", "from_rpn", "ground", "guarantee",
     "neighbours", "normalize", "obligation",
-    "parse", "persistence", "progress", "reactivity", "recurrence", "safety", "sample_formula",
-    "sample_general", "sample_mixed", "sample_prop", "simplify", "syntactic_class",
+    "parse", "persistence", "progress", "reactivity", "recurrence", "safety",
+    "sample_construction", "sample_formula", "sample_general", "sample_mixed", "sample_prop",
+    "simplify", "syntactic_class",
 ]

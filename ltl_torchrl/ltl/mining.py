@@ -41,8 +41,11 @@ CHAINS = (("F",), ("G",), ("G", "F"), ("F", "G"))  # outermost operator first
 JOINS = ("&", "|")
 
 
-def terms(atoms: Sequence[str], chains: Sequence[Sequence[str]] = CHAINS) -> list[Formula]:
-    """Every chain over every atom and every ``a & b`` / ``a | b`` of two atoms."""
+def terms(atoms: Sequence[str], chains: Sequence[Sequence[str]] = CHAINS,
+          constructions: bool = False) -> list[Formula]:
+    """Every chain over every atom and every ``a & b`` / ``a | b`` of two atoms; with
+    ``constructions`` also ``F (a & F b)`` and ``a U b`` for every ordered pair of atoms (the
+    everyday grammar's sequencing and until)."""
     bases = [Formula(a) for a in atoms] + [
         Formula(op, (Formula(a), Formula(b)))
         for a, b in itertools.combinations(atoms, 2) for op in JOINS]
@@ -53,6 +56,9 @@ def terms(atoms: Sequence[str], chains: Sequence[Sequence[str]] = CHAINS) -> lis
             for op in reversed(chain):
                 f = Formula(op, (f,))
             out.append(f)
+    if constructions:
+        for a, b in itertools.permutations(map(Formula, atoms), 2):
+            out += [Formula("F", (Formula("&", (a, Formula("F", (b,)))),)), Formula("U", (a, b))]
     return out
 
 
@@ -64,17 +70,17 @@ def touched_atoms(traces: Sequence[Trace]) -> list[str]:
 
 def mine(traces: Sequence[Trace], atoms: Sequence[str] | None = None, max_terms: int = 3,
          limit: int = 16, max_size: int = 20, chains: Sequence[Sequence[str]] = CHAINS,
-         cover: bool = False) -> list[Formula]:
+         cover: bool = False, constructions: bool = False) -> list[Formula]:
     """The ``limit`` smallest formulas of the hypothesis space (module doc) over ``atoms``
     (default: :func:`touched_atoms`) first satisfied at the last step of every trace, at most
     ``max_size`` symbols; ties in size keep the enumeration order (fewer terms first, then
     terms in :func:`terms` order). ``cover``: only formulas that use every one of ``atoms``
     (the atoms a command names, which its meaning mentions whether or not a trace visits
-    them)."""
+    them). ``constructions`` adds sequencing and until terms (:func:`terms`)."""
     if not 1 <= max_terms <= 3:
         raise ValueError(f"max_terms must be 1, 2 or 3, got {max_terms}")
     atoms = touched_atoms(traces) if atoms is None else list(atoms)
-    pool = terms(atoms, chains)
+    pool = terms(atoms, chains, constructions)
     if not pool or not traces:
         return []
     # one bit per (trace, prefix): bit set when the formula accepts that prefix

@@ -20,6 +20,7 @@ CLASSES = ("safety", "guarantee", "obligation", "recurrence", "persistence", "re
 PREFIXES = {  # component shapes, outermost operator first
     "safety": ("G",), "guarantee": ("F",), "recurrence": ("G", "F"), "persistence": ("F", "G"),
 }
+CONSTRUCTIONS = ("sequence", "until")  # shapes of the everyday grammar beyond the six classes
 COMPOUND = {"obligation": ("safety", "guarantee"), "reactivity": ("recurrence", "persistence")}
 PAPER_CLASS_COUNTS = {  # paper Table 1, 1,000 machine-generated commands
     "guarantee": 204, "safety": 264, "recurrence": 243,
@@ -147,6 +148,40 @@ def sample_mixed(
     names = [c for c in CLASSES if weights.get(c, 0) > 0]
     cls = rng.choices(names, weights=[weights[c] for c in names])[0]
     return cls, sample_formula(cls, rng, **bounds)
+
+
+def sample_construction(
+    name: str, rng: random.Random, max_atoms: int = 2, p_three: float = 0.25,
+    atoms: Sequence[str] = BASE_ATOMS,
+) -> Formula:
+    """``sequence``: ``F (P1 & F P2)``, three steps ``F (P1 & F (P2 & F P3))`` with probability
+    ``p_three``; ``until``: ``P1 U P2``; each ``P`` propositional (``sample_prop``)."""
+    if name == "until":
+        left = sample_prop(rng, max_atoms, atoms)
+        return Formula("U", (left, sample_prop(rng, max_atoms, atoms)))
+    if name != "sequence":
+        raise ValueError(f"unknown construction {name!r}; expected one of {CONSTRUCTIONS}")
+    steps = [sample_prop(rng, max_atoms, atoms) for _ in range(3 if rng.random() < p_three else 2)]
+    f = Formula("F", (steps[-1],))
+    for p in reversed(steps[:-1]):
+        f = Formula("F", (Formula("&", (p, f)),))
+    return f
+
+
+def construction(f: Formula) -> str | None:
+    """``sequence`` or ``until`` for the shapes of :func:`sample_construction`, else ``None``."""
+    if f.op == "U":
+        return "until" if all(c.is_propositional() for c in f.children) else None
+    depth = 0
+    while f.op == "F":
+        body = f.children[0]
+        if body.is_propositional():
+            return "sequence" if depth else None
+        if body.op != "&" or not body.children[0].is_propositional():
+            return None
+        f = body.children[1]
+        depth += 1
+    return None
 
 
 def sample_general(

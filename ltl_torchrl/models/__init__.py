@@ -2,13 +2,8 @@
 
 from ltl_torchrl.models.decoder import AttnDecoder
 from ltl_torchrl.models.encoder import Encoded, Encoder
-from ltl_torchrl.models.parser import (
-    FormulaDistribution,
-    Parser,
-    ParserConfig,
-    load_parser,
-    make_parser_actor,
-)
+from ltl_torchrl.models.parser import Parser, ParserConfig, load_parser
+from ltl_torchrl.models.parser_actor import FormulaDistribution, make_parser_actor
 from ltl_torchrl.models.planner import (
     EMBED_KEY,
     HIDDEN_KEY,

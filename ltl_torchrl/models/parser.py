@@ -10,10 +10,11 @@ sequence is a formula within the length budget), ``generator`` over words under 
 training still has a meaning: at parse time it gets its GloVe row (appended in memory, read
 from the installed package), or the row of its nearest spelling (:meth:`Glove.nearest`);
 only words with neither are UNK. The generator's vocabulary stays the training words.
+``embeddings="minilm"`` reads every word, in its sentence, with a frozen MiniLM sentence
+encoder instead (:mod:`~.minilm`; the rows of each new sentence are appended the same way).
 
-For TorchRL, :func:`make_parser_actor` wraps it as a ``ProbabilisticActor`` whose action is
-the whole token sequence: :class:`FormulaDistribution` samples autoregressively (masked,
-ε-dithered) and teacher-forces in ``log_prob`` — the env is ``envs.parse_env.ParseEnv``.
+For TorchRL, :func:`~.parser_actor.make_parser_actor` wraps it as a ``ProbabilisticActor``
+whose action is the whole token sequence (``envs.parse_env.ParseEnv``).
 
 >>> p = Parser(WordVocab.build(["get the apple"]), ParserConfig(glove=False))
 >>> [f] = p.parse(["get the apple"], mode="greedy", max_len=5)
@@ -29,10 +30,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import torch
-from tensordict.nn import InteractionType, TensorDictModule
 from torch import Tensor, nn
-from torch.distributions import Distribution
-from torchrl.modules import ProbabilisticActor
 
 from ltl_torchrl.data.grammar import tokenize
 from ltl_torchrl.envs.formula_mask import FormulaMask, FreeMask
@@ -40,6 +38,9 @@ from ltl_torchrl.ltl import Formalism, Formula, Vocabulary
 from ltl_torchrl.models.decoder import AttnDecoder, Decoded
 from ltl_torchrl.models.encoder import Encoded, Encoder
 from ltl_torchrl.models.glove import DIM, NAME, GloveMissing, load_glove
+from ltl_torchrl.models.minilm import DIM as MINILM_DIM
+from ltl_torchrl.models.minilm import NAME as MINILM
+from ltl_torchrl.models.minilm import MiniLMMissing, load_minilm
 from ltl_torchrl.models.vocab import (
     SPECIALS,
     UNK,
@@ -70,19 +71,23 @@ class ParserConfig:
     glove: bool = True  # use GloVe when the optional extra is installed
     embeddings: str = "frozen"  # with glove: frozen (the glove.6B.50d vectors of any word,
     #   never trained: words unseen in training keep their meaning; needs emb_dim=50) |
-    #   finetune (GloVe initialises the training words' rows, then trains them)
+    #   finetune (GloVe initialises the training words' rows, then trains them) |
+    #   minilm (frozen contextual vectors of a MiniLM sentence encoder; needs emb_dim=384)
     negation: bool = False  # formalism switches (docs/spec.md §1.9)
     next: bool = False
 
     def __post_init__(self):
-        if self.embeddings not in ("finetune", "frozen"):
-            raise ValueError(f"model.embeddings must be finetune or frozen, got "
+        if self.embeddings not in ("finetune", "frozen", "minilm"):
+            raise ValueError(f"model.embeddings must be finetune, frozen or minilm, got "
                              f"{self.embeddings!r}")
-        if not self.glove:  # no vectors to freeze: the embeddings train (recorded so)
+        if not self.glove and self.embeddings == "frozen":  # no vectors to freeze: they train
             self.embeddings = "finetune"
         if self.embeddings == "frozen" and self.emb_dim != DIM:
             raise ValueError(f"model.embeddings=frozen reads the 50-d GloVe vectors: "
                              f"model.emb_dim must be 50, got {self.emb_dim}")
+        if self.embeddings == "minilm" and self.emb_dim != MINILM_DIM:
+            raise ValueError(f"model.embeddings=minilm reads {MINILM_DIM}-d vectors: "
+                             f"model.emb_dim must be {MINILM_DIM}, got {self.emb_dim}")
 
 
 class Parser(WordModelCheckpoint, nn.Module):
@@ -107,6 +112,15 @@ class Parser(WordModelCheckpoint, nn.Module):
         self._meanings: dict[str, str | None] = {}  # frozen: word -> the word it is read as
         self._rows: dict[str, int] = {}  # frozen: GloVe word -> its id in encoder.extra
         self.atom_names: dict[str, str] = {}  # word -> the atom it names (:meth:`named_first`)
+        self.contextual = cfg.embeddings == "minilm"
+        self._sentences: dict[tuple[str, ...], list[int]] = {}  # minilm: words -> their ids
+        if self.contextual:
+            try:
+                self._minilm = load_minilm()
+            except MiniLMMissing as err:
+                raise MiniLMMissing(f"{err}: this parser reads frozen {MINILM} vectors "
+                                    "(model.embeddings=minilm)") from None
+            self.encoder.embed.weight.requires_grad_(False)
         if self.frozen:
             try:
                 self._glove = load_glove()
@@ -120,11 +134,13 @@ class Parser(WordModelCheckpoint, nn.Module):
         """GloVe rows for the known words when enabled and installed; returns a log line."""
         if self.frozen:
             return f"{self._message}, frozen; unseen words read from {NAME} when parsing"
+        if self.contextual:
+            return f"{MINILM}: every word read in its sentence by the frozen encoder"
         return init_glove(self.encoder.embed, self.words, self.config.glove)
 
     def payload(self, **extra):
         """:meth:`WordModelCheckpoint.payload`, naming the frozen vectors (``"vectors"``)."""
-        mine = {"vectors": NAME} if self.frozen else {}
+        mine = {"vectors": NAME} if self.frozen else {"vectors": MINILM} if self.contextual else {}
         if self.atom_names:
             mine["atom_names"] = dict(self.atom_names)
         return super().payload(**mine, **extra)
@@ -133,9 +149,9 @@ class Parser(WordModelCheckpoint, nn.Module):
     def from_payload(cls, payload):
         """As :meth:`WordModelCheckpoint.from_payload`; checkpoints older than the
         ``embeddings`` setting fine-tuned theirs."""
-        if payload.get("vectors", NAME) != NAME:
+        if payload.get("vectors", NAME) not in (NAME, MINILM):
             raise ValueError(f"this parser reads {payload['vectors']} vectors; only {NAME} "
-                             "is supported")
+                             f"and {MINILM} are supported")
         config = {"embeddings": "finetune", **payload.get("config", {})}
         model = super().from_payload({**payload, "config": config})
         model.atom_names = dict(payload.get("atom_names", {}))
@@ -149,7 +165,7 @@ class Parser(WordModelCheckpoint, nn.Module):
     def meaning(self, word: str) -> str | None:
         """The word whose vector ``word`` is read with: itself when a training word (frozen:
         any GloVe word), else (frozen) its nearest spelling; ``None``: no meaning (UNK)."""
-        if word in self.words.index:
+        if word in self.words.index or self.contextual:
             return word
         if not self.frozen:
             return None
@@ -173,9 +189,23 @@ class Parser(WordModelCheckpoint, nn.Module):
             self._rows[m] = self.encoder.extend(self._glove.vector(m)[None])
         return self._rows[m]
 
+    def sentence_ids(self, sentences: Sequence[str]) -> list[list[int]]:
+        """minilm: the encoder ids of each sentence's words, its MiniLM rows appended once."""
+        words = [tuple(tokenize(s)[: self.config.max_words]) for s in sentences]
+        new = [w for w in dict.fromkeys(words) if w not in self._sentences]
+        if new:
+            vectors = self._minilm.word_vectors(new)
+            first = self.encoder.extend(torch.cat(vectors))
+            for w, v in zip(new, vectors, strict=True):
+                self._sentences[w] = list(range(first, first + len(v)))
+                first += len(v)
+        return [self._sentences[w] for w in words]
+
     def tokenize(self, sentences: Sequence[str]) -> tuple[Tensor, Tensor]:
         """``(tokens [N, T], lengths [N])`` on the parser's device (word ids then EOS)."""
-        if self.frozen:
+        if self.contextual:
+            tokens, lengths = pad([ids + [WordVocab.EOS] for ids in self.sentence_ids(sentences)])
+        elif self.frozen:
             tokens, lengths = pad([[self.word_id(w) for w in tokenize(s)[: self.config.max_words]]
                                    + [WordVocab.EOS] for s in sentences])
         else:
@@ -281,116 +311,3 @@ def load_parser(path: str | Path, map_location: str | torch.device = "cpu") -> P
     ``save_checkpoint``, whose checksum is verified: ``CheckpointError`` if corrupted)."""
     payload = verify_checksum(torch.load(path, map_location=map_location, weights_only=True), path)
     return Parser.from_payload(payload).eval()
-
-
-# ---- TorchRL: the whole formula as one action ----------------------------------------
-
-
-class FormulaDistribution(Distribution):
-    """A distribution over whole post-order token sequences ``[*B, max_len + 1]``.
-
-    ``sample()`` decodes autoregressively under the mask (with ε-dithering), ``log_prob``
-    teacher-forces ``log p(z | x)`` (differentiable), ``mode``/``deterministic_sample``
-    decode greedily. Built by ``ProbabilisticActor`` from the encoder entries of a tensordict.
-
-    ``budget`` (≤ ``max_len``) caps the length of sampled formulas (a curriculum), which are
-    still padded to ``max_len + 1`` ids; ``log_prob`` always scores under ``max_len``.
-    """
-
-    arg_constraints: dict = {}
-    has_rsample = False
-
-    def __init__(self, memory: Tensor, memory_mask: Tensor, memory_final: Tensor, *,
-                 parser: Parser, max_len: int | None = None, epsilon: float = 0.0,
-                 budget: int | None = None):
-        batch = memory.shape[:-2]
-        t, m = memory.shape[-2:]
-        self.parser, self.epsilon = parser, epsilon
-        self.max_len = int(max_len or parser.config.max_len)
-        self.budget = min(int(budget or self.max_len), self.max_len)
-        self.enc = Encoded(memory.reshape(-1, t, m), memory_mask.reshape(-1, t),
-                           memory_final.reshape(-1, *memory_final.shape[-2:]).transpose(0, 1))
-        super().__init__(batch_shape=batch, event_shape=torch.Size([self.max_len + 1]),
-                         validate_args=False)
-
-    def _shape(self, tokens: Tensor, sample_shape: torch.Size) -> Tensor:
-        k = math.prod(sample_shape)
-        n = self.enc.memory.shape[0]
-        tokens = nn.functional.pad(tokens, (0, self.max_len + 1 - tokens.shape[-1]))  # PAD=0
-        tokens = tokens.reshape(n, k, -1).transpose(0, 1)  # [k, N, S]
-        return tokens.reshape(*sample_shape, *self.batch_shape, -1)
-
-    @torch.no_grad()
-    def sample(self, sample_shape: torch.Size | Sequence[int] = ()) -> Tensor:
-        sample_shape = torch.Size(sample_shape)
-        dec = self.parser.sample(self.enc, math.prod(sample_shape), self.budget, self.epsilon)
-        return self._shape(dec.tokens, sample_shape)
-
-    @property
-    def mode(self) -> Tensor:
-        with torch.no_grad():
-            return self._shape(self.parser.greedy(self.enc, self.max_len).tokens, torch.Size())
-
-    @property
-    def deterministic_sample(self) -> Tensor:
-        return self.mode
-
-    def log_prob(self, value: Tensor) -> Tensor:
-        lead = value.shape[: value.dim() - 1 - len(self.batch_shape)]
-        k = math.prod(lead)
-        flat = value.reshape(k, -1, value.shape[-1]).transpose(0, 1).reshape(-1, value.shape[-1])
-        enc = self.enc.repeat(k) if k > 1 else self.enc
-        lp = self.parser.formula_log_prob(enc, flat, self.max_len)  # [N * k]
-        return lp.reshape(-1, k).transpose(0, 1).reshape(*lead, *self.batch_shape)
-
-
-class _EncoderModule(nn.Module):
-    """``tokens [*B, T], length [*B] -> memory [*B, T, M], mask [*B, T], final [*B, L, M]``."""
-
-    def __init__(self, parser: Parser):
-        super().__init__()
-        self.parser = parser
-
-    def forward(self, tokens: Tensor, length: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        lead, t = tokens.shape[:-1], tokens.shape[-1]
-        enc = self.parser.encode(tokens.reshape(-1, t), length.reshape(-1))
-        final = enc.final.transpose(0, 1)  # [N, L, M]
-        return (enc.memory.reshape(*lead, t, -1), enc.mask.reshape(*lead, t),
-                final.reshape(*lead, *final.shape[1:]))
-
-
-def make_parser_actor(parser: Parser, max_len: int | None = None, epsilon: float = 0.0,
-                      spec=None, budget: int | None = None, return_log_prob: bool = True
-                      ) -> ProbabilisticActor:
-    """``ProbabilisticActor`` reading ``tokens``/``length`` and writing ``action`` (the formula
-    ids) and ``action_log_prob``; every ``actor.get_dist(td).log_prob(td["action"])`` is the
-    teacher-forced ``log p(z | x)``. Schedules change ``epsilon`` and ``budget`` between
-    batches with :func:`set_sampling`. ``return_log_prob=False`` skips the teacher-forced
-    ``action_log_prob`` at collection (losses that recompute it with gradients don't need it).
-
-    >>> from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv
-    >>> p = Parser(WordVocab.build(["get the apple"]), ParserConfig(glove=False))
-    >>> env = ParseEnv([p.words.encode("get the apple")], FormulaRewards([[[set()]]]),
-    ...                max_len=7, batch_size=[1, 4], seed=0)
-    >>> td = env.rollout(1, make_parser_actor(p, max_len=7, epsilon=0.15))
-    >>> td["action"].shape, td["action_log_prob"].shape
-    (torch.Size([1, 4, 1, 8]), torch.Size([1, 4, 1]))
-    """
-    keys = ["memory", "memory_mask", "memory_final"]
-    module = TensorDictModule(_EncoderModule(parser), in_keys=["tokens", "length"],
-                              out_keys=keys)
-    return ProbabilisticActor(
-        module, in_keys=keys, out_keys=["action"], spec=spec,
-        distribution_class=FormulaDistribution,
-        distribution_kwargs={"parser": parser, "max_len": max_len, "epsilon": epsilon,
-                             "budget": budget},
-        return_log_prob=return_log_prob, default_interaction_type=InteractionType.RANDOM,
-    )
-
-
-def set_sampling(actor: ProbabilisticActor, **kwargs) -> None:
-    """Change the actor's sampling settings (``epsilon``, ``budget``) for the next batches."""
-    unknown = set(kwargs) - {"epsilon", "budget"}
-    if unknown:
-        raise ValueError(f"unknown sampling settings {sorted(unknown)} (epsilon, budget)")
-    actor.module[-1].distribution_kwargs.update(kwargs)

@@ -23,7 +23,7 @@ from ltl_torchrl.data.belief import named_kinds
 from ltl_torchrl.data.oracle import solve_batch
 from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.maps import Map, layout_to_maps
-from ltl_torchrl.ltl import CLASSES, Formula, ground
+from ltl_torchrl.ltl import CLASSES, CONSTRUCTIONS, Formula, ground
 from ltl_torchrl.models.planner import CompositionalPlanner, PlannerConfig
 from ltl_torchrl.models.planner_api import rollout
 
@@ -39,7 +39,7 @@ __all__ = [
 ]
 
 GENERAL = "general"
-EVAL_SETS = (*CLASSES, GENERAL)
+EVAL_SETS = (*CLASSES, *CONSTRUCTIONS, GENERAL)
 
 
 # ------------------------------------------------------------------------------ items

@@ -20,13 +20,13 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.modules import ProbabilisticActor
 
-from ltl_torchrl.models.parser import set_sampling
+from ltl_torchrl.models.parser_actor import set_sampling
 
 __all__ = ["ScheduledActor"]
 
 
 class ScheduledActor(TensorDictModuleBase):
-    """``actor`` (from :func:`~ltl_torchrl.models.parser.make_parser_actor`) sampling with the
+    """``actor`` (from :func:`~ltl_torchrl.models.parser_actor.make_parser_actor`) sampling with the
     buffers ``epsilon`` and ``budget`` (0: no cap beyond ``max_len``); writes only ``action``
     (and ``action_log_prob``)."""
 

@@ -16,7 +16,7 @@ class Config:
     """The ``data`` stage (``configs/data.yaml``)."""
 
     out: str = "data/machine"  # relative paths are from the repo root
-    variant: str = "machine"  # machine | open
+    variant: str = "machine"  # machine | open | everyday
     seed: int = 0
     num_commands: int = 1000
     demos: int = 3

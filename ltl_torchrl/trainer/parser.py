@@ -64,8 +64,7 @@ def _dataset_epochs(cfg: Config, model, data: TensorDict, loss_fn: Callable):
 
 def formula_dataset(parser: Parser, commands: Sequence[Command], max_len: int) -> TensorDict:
     """``tokens [N, T]``, ``length [N]``, ``target [N, L]`` for commands with formulas."""
-    tokens, length = parser.words.encode_batch([c.sentence for c in commands],
-                                               parser.config.max_words)
+    tokens, length = (t.cpu() for t in parser.tokenize([c.sentence for c in commands]))
     formulas = [c.parsed for c in commands]
     longest = max(f.size for f in formulas)
     if longest > max_len:

@@ -68,6 +68,8 @@ class WeakConfig:
     mine: int = 0  # iml: mined formulas per command offered to the memory before the first
     #                fit (ltl/mining.py; 0: off)
     mine_terms: int = 3  # iml: most temporal terms in a mined formula (1..3)
+    mine_constructions: bool = False  # iml: mined terms also sequence (F (a & F b)) and
+    #                 until (a U b) pairs of atoms (the everyday grammar's constructions)
     named_atoms: bool = False  # learn which atom each word names from where the
     #                 demonstrations go (models.lexicon.atom_names): with mine > 0 the memory is
     #                 first offered mined formulas over all of them, and the exported parser's

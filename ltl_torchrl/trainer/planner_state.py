@@ -145,7 +145,8 @@ def heldout_items(cfg: Config, directory: Path) -> list[EvalItem]:
         return items
     if cfg.eval.per_class <= 0 and cfg.eval.general <= 0:
         return []
-    items = make_heldout_sets(cfg.env, cfg.eval.per_class, cfg.eval.general, cfg.eval.seed)
+    items = make_heldout_sets(cfg.env, cfg.eval.per_class, cfg.eval.general, cfg.eval.seed,
+                              constructions=cfg.eval.constructions)
     write_items(path, items)
     meta.write_text(json.dumps(key))
     return items

@@ -42,7 +42,16 @@ from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.formula_tensors import FORMULA_KEY, FormulaTrees, tree_tensors
 from ltl_torchrl.envs.maps import Map, layout_to_maps, maps_to_layout
 from ltl_torchrl.envs.task import CraftTaskEnv
-from ltl_torchrl.ltl import CLASSES, Formula, ground, parse, sample_formula, sample_general
+from ltl_torchrl.ltl import (
+    CLASSES,
+    CONSTRUCTIONS,
+    Formula,
+    ground,
+    parse,
+    sample_construction,
+    sample_formula,
+    sample_general,
+)
 from ltl_torchrl.models.planner import CompositionalPlanner, PlannerConfig
 from ltl_torchrl.models.planner_api import rollout
 from ltl_torchrl.models.planner_episodes import (  # re-exported: the training loop's evaluation
@@ -71,7 +80,8 @@ class EnvConfig:
     class_max_size: int = 16  # symbols of an ungrounded class formula
     general_max_size: int = 10  # symbols of an ungrounded general formula
     p_general: float = 0.3  # probability that a training formula is general
-    class_weights: dict[str, float] | None = None  # default: uniform over ltl.CLASSES
+    class_weights: dict[str, float] | None = None  # default: uniform over ltl.CLASSES; may
+    #                                                also weigh ltl.CONSTRUCTIONS (sequence, until)
     formulas: list[str] | None = None  # a fixed training set instead (tiny runs, tests)
     heldout_fraction: float = 0.1
     feasible_only: bool = True  # keep formulas the oracle satisfies on some random map
@@ -106,8 +116,9 @@ class TrainingFormulas:
 
     With probability ``p_general`` a general formula of at most ``general_max_size`` symbols,
     else a formula of a class drawn by ``class_weights``, of at most ``class_max_size``
-    symbols. Formulas in the held-out partition, or whose grounded tree exceeds ``max_nodes``,
-    are rejected and redrawn. With ``feasible_only``, formulas are drawn ``pool`` at a time and
+    symbols (or of a construction, ``sequence`` or ``until``, when the weights name one).
+    Formulas in the held-out partition, or whose grounded tree exceeds ``max_nodes``, are
+    rejected and redrawn. With ``feasible_only``, formulas are drawn ``pool`` at a time and
     only those the oracle can satisfy on at least one of ``feasible_maps`` random maps are
     kept (``G tree``, ``apple U G flag``, ... would only teach that every episode fails). A
     picklable object (collector workers are spawned).
@@ -124,10 +135,10 @@ class TrainingFormulas:
         self.pool = 256
         self.horizon = cfg.horizon
         weights = cfg.class_weights or {c: 1.0 for c in CLASSES}
-        unknown = set(weights) - set(CLASSES)
+        unknown = set(weights) - set(CLASSES) - set(CONSTRUCTIONS)
         if unknown:
             raise ValueError(f"env.class_weights: unknown classes {sorted(unknown)}")
-        self.classes = [c for c in CLASSES if weights.get(c, 0) > 0]
+        self.classes = [c for c in (*CLASSES, *CONSTRUCTIONS) if weights.get(c, 0) > 0]
         self.weights = [weights[c] for c in self.classes]
         self._queue: list[Formula] = []
 
@@ -136,6 +147,8 @@ class TrainingFormulas:
         if not self.classes or rng.random() < self.p_general:
             return sample_general(rng, self.general_max_size)
         cls = rng.choices(self.classes, self.weights)[0]
+        if cls in CONSTRUCTIONS:
+            return sample_construction(cls, rng)
         return sample_formula(cls, rng, max_size=self.class_max_size)
 
     def allowed(self, rng: random.Random) -> Formula:
@@ -287,10 +300,12 @@ def expert_labels(rows: TensorDict, formulas: Sequence[Formula], expert: str = "
 # ------------------------------------------------------------------------------ eval sets
 def make_heldout_sets(
     env: EnvConfig, per_class: int, general: int, seed: int, max_rounds: int = 10,
-    candidates: int = 4,
+    candidates: int = 4, constructions: int = 0,
 ) -> list[EvalItem]:
-    """The held-out evaluation sets (module doc): ``per_class`` items of each class and
-    ``general`` items of general formulas, deterministic given ``seed``.
+    """The held-out evaluation sets (module doc): ``per_class`` items of each class,
+    ``general`` items of general formulas and ``constructions`` of each of ``sequence`` and
+    ``until`` (after the others, so that the class sets do not depend on it), deterministic
+    given ``seed``.
 
     A set whose first round finds no feasible (formula, map) pair is left empty: ``safety``
     (``G P``, ``P`` propositional) always is, since the one-step trace already satisfies or
@@ -299,6 +314,7 @@ def make_heldout_sets(
     rng = random.Random(seed)
     gen = torch.Generator().manual_seed(seed)
     wanted = {c: per_class for c in CLASSES} | {GENERAL: general}
+    wanted |= {c: constructions for c in CONSTRUCTIONS if constructions}
     items: list[EvalItem] = []
     for name, count in wanted.items():
         seen: set[Formula] = set()
@@ -313,6 +329,8 @@ def make_heldout_sets(
                     break
                 if name == GENERAL:
                     f = sample_general(rng, env.general_max_size)
+                elif name in CONSTRUCTIONS:
+                    f = sample_construction(name, rng)
                 else:
                     f = sample_formula(name, rng, max_size=env.class_max_size)
                 if (f not in seen and is_heldout(f, env.heldout_fraction)

@@ -156,6 +156,10 @@ def check(cfg: Config) -> None:
         raise ConfigError(f"collector.kind={cfg.collector.kind} with stale batches: weak "
                           "training updates after every batch; use single, multisync, or "
                           "distributed / ray with collector.sync=true")
+    if cfg.model.embeddings == "minilm" and cfg.collector.kind != "single":
+        raise ConfigError("model.embeddings=minilm keeps each sentence's vectors in the "
+                          "trainer's parser only: weak training with it needs "
+                          "collector.kind=single")
     workers = collector_workers(cfg)
     if w.commands % workers:
         raise ConfigError(f"weak.commands={w.commands} must be a multiple of "
@@ -262,8 +266,7 @@ def train(cfg: Config) -> dict:
         parser.atom_names = atom_names(words, [touched_atoms(t) for t in rewards.traces])
         print(f"atom names: {len(parser.atom_names)} words name an atom", flush=True)
     named_sets = [named(x, parser.atom_names) for x in words]  # empty without names
-    tokens, lengths = parser.words.encode_batch([c.sentence for c in train_cmds],
-                                                cfg.model.max_words)
+    tokens, lengths = (t.cpu() for t in parser.tokenize([c.sentence for c in train_cmds]))
     ids = [t[:n].tolist() for t, n in zip(tokens, lengths.tolist(), strict=True)]
     env = ParseEnv(ids, rewards, vocab=parser.formulas, max_len=cfg.model.max_len,
                    batch_size=[w.commands, w.samples], seed=cfg.seed)  # workers: decodes only

@@ -48,7 +48,8 @@ def mine_round(memory: PseudoGold, rewards: FormulaRewards, cfg: Config,
     ``atom_names``) that use all of them (a full memory admits a tie in reward first come,
     first kept). Counts for the logs."""
     w = cfg.weak
-    options = dict(max_terms=w.mine_terms, limit=w.mine, max_size=cfg.model.max_len)
+    options = dict(max_terms=w.mine_terms, limit=w.mine, max_size=cfg.model.max_len,
+                   constructions=w.mine_constructions)
     cs: list[int] = []
     fs: list[Formula] = []
     for c, traces in enumerate(rewards.traces):

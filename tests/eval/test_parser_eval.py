@@ -28,3 +28,27 @@ def test_decoding_settings_below_one_are_refused(tmp_path, capsys, flags, words)
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err == f"error: {words}\n"
+
+
+def test_rows_by_construction_and_novelty(tmp_path, capsys):
+    """``--by construction`` labels sequencing and until (else the class); ``--by novelty``
+    labels the commands that say a word ``train.jsonl`` beside the split never says."""
+    def line(sentence, formula):
+        return json.dumps({**LINE, "sentence": sentence, "formula": formula}) + "\n"
+
+    (tmp_path / "train.jsonl").write_text(line("eventually take the apple", "F apple"))
+    split = tmp_path / "test.jsonl"
+    split.write_text(line("eventually take the apple", "F apple")
+                     + line("take the apple, then take the apple", "F (apple & F apple)")
+                     + line("someday take the apple until the apple", "apple U apple"))
+    argv = ["parser", "--truth", "--split", str(split), "--by", "construction",
+            "--by", "novelty", "--json"]
+    assert main(argv) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert {k: v["n"] for k, v in report["by_construction"].items()} == {
+        "guarantee": 1, "sequence": 1, "until": 1}
+    assert {k: v["n"] for k, v in report["by_novelty"].items()} == {
+        "seen words": 1, "unseen word": 2}
+    (tmp_path / "train.jsonl").unlink()
+    assert main(argv) == 2
+    assert "train.jsonl (the training split beside" in capsys.readouterr().err

@@ -38,7 +38,7 @@ def test_cli_prints_json_with_per_class_rates(checkpoint, tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     result = json.loads(out.stdout)
     assert result["episodes"] == 9 and result["oracle_success_rate"] == 1.0
-    assert set(result["per_class"]) == {"guarantee", "recurrence", "general"}
+    assert set(result["per_class"]) == {"guarantee", "recurrence", "sequence"}  # ltl.construction
     assert all(r["episodes"] == 3 for r in result["per_class"].values())
     for rate in [result["success_rate"], result["random_success_rate"],
                  *(r["success_rate"] for r in result["per_class"].values())]:

@@ -8,7 +8,7 @@ import itertools
 import pytest
 
 from ltl_torchrl.data import generate
-from ltl_torchrl.ltl import Formula, accepts, equivalent, ground, parse
+from ltl_torchrl.ltl import Formula, accepts, construction, equivalent, ground, parse
 from ltl_torchrl.ltl.mining import JOINS, mine, terms, touched_atoms
 from ltl_torchrl.models.lexicon import atom_names, named
 
@@ -97,3 +97,16 @@ def test_named_atoms_mining_finds_more_truths():
         return any(equivalent(f, c.parsed) for f in found)
     plain = sum(hits(c, []) for c in commands)
     assert sum(hits(c, n) for c, n in pairs) >= plain + 0.05 * len(commands), plain
+
+
+def test_construction_terms_mine_the_order_of_a_walk():
+    """Trace ``A`` visits the flag, then the tree: with ``constructions`` the mined formulas
+    include ``F (flag & F tree)`` and never the reverse order, and every one still ends the
+    trace; without, no formula says the order."""
+    found = mine([A], limit=200, constructions=True)
+    assert parse("F (flag & F tree)") in found
+    assert parse("F (tree & F flag)") not in found
+    assert all(first_at_end(f, A) for f in found)
+    assert not any(construction(g) for f in mine([A], limit=200) for g in f.subformulas())
+    pool = terms(["flag", "tree"], constructions=True)
+    assert {str(f) for f in pool} >= {"flag U tree", "tree U flag", "F (tree & F flag)"}

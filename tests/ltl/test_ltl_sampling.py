@@ -9,11 +9,14 @@ import pytest
 from ltl_torchrl.ltl import (
     BASE_ATOMS,
     CLASSES,
+    CONSTRUCTIONS,
     FULL,
     PAPER,
     Formalism,
+    construction,
     parse,
     safety,
+    sample_construction,
     sample_formula,
     sample_general,
     sample_mixed,
@@ -141,3 +144,26 @@ def test_mixed_sampler_follows_weights():
 )
 def test_syntactic_class(text, cls):
     assert syntactic_class(parse(text)) == cls
+
+
+@pytest.mark.parametrize("name", CONSTRUCTIONS)
+def test_construction_samplers_have_their_shape(name):
+    rng = random.Random(5)
+    formulas = [sample_construction(name, rng) for _ in range(200)]
+    assert all(construction(f) == name for f in formulas)
+    assert all(syntactic_class(f) is None for f in formulas)  # beyond the six classes
+    if name == "sequence":  # two steps, sometimes three
+        depths = {str(f).count("F") for f in formulas}
+        assert depths == {2, 3}
+    with pytest.raises(ValueError, match="unknown construction"):
+        sample_construction("before", rng)
+
+
+@pytest.mark.parametrize("text, name", [
+    ("F (tree & F apple)", "sequence"), ("F ((apple | pear) & F (house & F tree))", "sequence"),
+    ("tree U apple", "until"), ("(apple | tree) U flag", "until"), ("F tree", None),
+    ("F (F apple & tree)", None), ("F apple & tree U pear", None), ("F (tree & G apple)", None),
+    ("G apple U flag", None),
+])
+def test_construction_recognises_only_the_shapes(text, name):
+    assert construction(parse(text)) == name

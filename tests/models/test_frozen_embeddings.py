@@ -108,7 +108,7 @@ def test_old_checkpoints_load_finetuned_and_parse_as_before(tmp_path):
 
 
 def test_bad_settings_fail_where_they_enter():
-    with pytest.raises(ValueError, match="finetune or frozen"):
+    with pytest.raises(ValueError, match="finetune, frozen or minilm"):
         ParserConfig(embeddings="fixed")
     with pytest.raises(ValueError, match="emb_dim must be 50"):
         ParserConfig(embeddings="frozen", emb_dim=16)

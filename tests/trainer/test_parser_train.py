@@ -204,3 +204,24 @@ def test_an_empty_validation_split_is_refused(data_dir, tmp_path):
     (d / "val.jsonl").write_text("")
     with pytest.raises(ConfigError, match="val.jsonl has no commands"):
         run_stage("parser", cfg(d, tmp_path))
+
+
+@pytest.mark.parametrize("name, expect", [
+    ("parser_everyday", dict(method="supervised", embeddings="minilm", emb_dim=384)),
+    ("parser_weak_everyday", dict(method="iml", embeddings="finetune", emb_dim=50)),
+])
+def test_the_everyday_recipes_compose_and_export_into_runs(name, expect):
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from ltl_torchrl.trainer.common import CONFIG_DIR, validate
+    from ltl_torchrl.trainer.parser import Config
+
+    with initialize_config_dir(str(CONFIG_DIR), version_base=None):
+        raw = OmegaConf.to_container(compose(name), resolve=True)
+    raw.pop("stage")
+    c = validate(raw, Config, "parser")
+    got = dict(method=c.method, embeddings=c.model.embeddings, emb_dim=c.model.emb_dim)
+    assert got == expect
+    assert (c.data.dir, c.model.max_len) == ("data/everyday", 24)
+    assert c.run.export.startswith("runs/") and c.weak.mine_constructions == (c.method == "iml")

@@ -388,6 +388,27 @@ def test_heldout_sets_are_heldout_feasible_and_deterministic():
         assert accepts(ground(f), trace) and not accepts(ground(f), trace[:1])
 
 
+def test_construction_weights_draw_and_hold_out_sequencing_and_until():
+    """``env.class_weights`` may name the everyday constructions; their held-out sets come
+    after the others, which stay as they were."""
+    import random
+
+    from ltl_torchrl.ltl import construction
+    from ltl_torchrl.trainer.planner_utils import TrainingFormulas, make_heldout_sets
+
+    cfg = EnvConfig(class_weights={"sequence": 1.0, "until": 1.0}, p_general=0.0,
+                    feasible_only=False)
+    drawn = [construction(TrainingFormulas(cfg)(random.Random(i))) for i in range(40)]
+    assert set(drawn) == {"sequence", "until"}
+    base = EnvConfig(heldout_fraction=0.2)
+    plain = make_heldout_sets(base, per_class=2, general=2, seed=7)
+    more = make_heldout_sets(base, per_class=2, general=2, seed=7, constructions=3)
+    assert more[:len(plain)] == plain
+    extra = more[len(plain):]
+    assert [it.cls for it in extra] == ["sequence"] * 3 + ["until"] * 3
+    assert all(construction(parse(it.formula)) == it.cls for it in extra)
+
+
 def test_multisync_collector_with_two_workers(tmp_path):
     cfg = tiny(tmp_path, iterations=2, **{"collector.kind": "multisync",
                                            "collector.num_workers": 2})
