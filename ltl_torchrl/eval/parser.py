@@ -45,6 +45,8 @@ from ltl_torchrl.eval.metrics import (
 )
 from ltl_torchrl.ltl import Atom, Formula, Vocabulary, disj
 from ltl_torchrl.models import Parser, load_planner
+from ltl_torchrl.models.glove import GloveMissing
+from ltl_torchrl.models.minilm import MiniLMMissing
 from ltl_torchrl.models.seq2seq import Seq2SeqAgent
 from ltl_torchrl.runtime import CheckpointError, load_checkpoint
 
@@ -215,7 +217,8 @@ def main(args: argparse.Namespace | Sequence[str] | None = None) -> int:
         args = add_arguments(ap).parse_args(args)
     try:
         run(args)
-    except (DatasetError, CheckpointError, ValueError, OSError) as err:
+    except (DatasetError, CheckpointError, GloveMissing, MiniLMMissing, ValueError,
+            OSError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     return 0

@@ -16,12 +16,13 @@ from omegaconf import DictConfig, OmegaConf
 
 from ltl_torchrl.collectors import CollectorError
 from ltl_torchrl.models.glove import GloveMissing
+from ltl_torchrl.models.minilm import MiniLMMissing
 from ltl_torchrl.trainer.checkpoint import CheckpointError
 from ltl_torchrl.trainer.common import CONFIG_DIR, ConfigError
 from ltl_torchrl.trainer.stages import STAGES, run_stage
 
-USER_ERRORS = (ConfigError, CheckpointError, CollectorError, GloveMissing, ValueError,
-               FileNotFoundError, KeyError)
+USER_ERRORS = (ConfigError, CheckpointError, CollectorError, GloveMissing, MiniLMMissing,
+               ValueError, FileNotFoundError, KeyError)
 
 __all__ = ["STAGES", "cli", "main", "run_stage"]
 
