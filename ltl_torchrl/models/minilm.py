@@ -26,20 +26,19 @@ class MiniLMMissing(ImportError):
 
 
 class MiniLM:
-    """The tokenizer and the frozen model, with a cache of sentence vectors."""
+    """The tokenizer and the frozen model (``Parser`` keeps each sentence's rows)."""
 
     def __init__(self, tokenizer, model):
         self.tokenizer, self.model = tokenizer, model.eval().requires_grad_(False)
-        self._cache: dict[tuple[str, ...], torch.Tensor] = {}
 
     def word_vectors(self, sentences: Sequence[Sequence[str]]) -> list[torch.Tensor]:
         """``[len(words), 384]`` float32 per sentence (a list of words), each word the mean of
-        its WordPieces' last hidden states; cached by sentence."""
-        todo = list(dict.fromkeys(tuple(s) for s in sentences if tuple(s) not in self._cache))
-        for i in range(0, len(todo), BATCH):
-            batch = todo[i:i + BATCH]
-            enc = self.tokenizer([list(s) for s in batch], is_split_into_words=True,
-                                 return_tensors="pt", padding=True, truncation=True)
+        its WordPieces' last hidden states."""
+        out = []
+        for i in range(0, len(sentences), BATCH):
+            batch = [list(s) for s in sentences[i:i + BATCH]]
+            enc = self.tokenizer(batch, is_split_into_words=True, return_tensors="pt",
+                                 padding=True, truncation=True)
             with torch.no_grad():
                 hidden = self.model(**enc).last_hidden_state  # [B, P, 384]
             for b, words in enumerate(batch):
@@ -48,8 +47,8 @@ class MiniLM:
                 hit = ids >= 0
                 rows.index_add_(0, ids[hit], hidden[b, hit])
                 counts = torch.bincount(ids[hit], minlength=len(words)).clamp(min=1)
-                self._cache[words] = rows / counts[:, None]  # truncated words stay zero
-        return [self._cache[tuple(s)] for s in sentences]
+                out.append(rows / counts[:, None])  # words past a truncation stay zero
+        return out
 
 
 @functools.cache

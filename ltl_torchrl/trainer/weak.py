@@ -143,6 +143,9 @@ def check(cfg: Config) -> None:
                           f"{w.mine_terms}")
     if w.mine > 0 and cfg.method != "iml":
         raise ConfigError("weak.mine > 0 seeds the IML memory: it needs method=iml")
+    if w.mine_constructions and w.mine <= 0:
+        raise ConfigError("weak.mine_constructions adds terms to the mined formulas: it needs "
+                          "weak.mine > 0")
     if w.edits > 0 and cfg.method != "iml":
         raise ConfigError("weak.edits > 0 searches around the IML memory: it needs method=iml")
     unknown = sorted(set(w.wraps) - {"F", "G", "X", "!"})

@@ -193,6 +193,9 @@ def test_a_resumed_run_ends_where_an_uninterrupted_one_does(data_dir, tmp_path, 
     (dict(weak={"lexicon": -1.0}), "weak.lexicon"),
     (dict(method="reinforce", weak={"lexicon": 1.0}), "needs method=iml"),
     (dict(weak={"lexicon": 1.0, "describe": 1.0}), "set one to 0"),
+    (dict(weak={"mine_constructions": True}), "needs weak.mine > 0"),
+    (dict(model={"embeddings": "minilm", "emb_dim": 384}, collector={"kind": "multisync"}),
+     "needs collector.kind=single"),
 ])
 def test_bad_weak_settings_fail_before_training(data_dir, tmp_path, over, message):
     with pytest.raises(ConfigError, match=message):
