@@ -42,7 +42,7 @@ import torch  # noqa: E402
 from ltl_torchrl.data import load_commands  # noqa: E402
 from ltl_torchrl.eval.curves import plot_scalars  # noqa: E402
 from ltl_torchrl.eval.metrics import METRICS, format_table  # noqa: E402
-from ltl_torchrl.eval.parser import GOLD, _load_model, evaluate  # noqa: E402
+from ltl_torchrl.eval.parser import GOLD, evaluate, load_model  # noqa: E402
 from ltl_torchrl.models import load_planner  # noqa: E402
 from ltl_torchrl.trainer.checkpoint import CheckpointError  # noqa: E402
 
@@ -122,7 +122,7 @@ def score_split(split: str, commands: Sequence, checkpoints: Path, planner, beam
                 reports[name] = {"missing": "not trained", "checkpoint": str(path)}
                 continue
             try:
-                parser, agent = _load_model(str(path))
+                parser, agent = load_model(str(path))
             except (CheckpointError, OSError, RuntimeError, KeyError) as err:
                 print(f"warning: {name} on {split}: cannot load {path}: {err}", file=sys.stderr)
                 warnings.append(f"**{name}**: unreadable checkpoint `{path}` ({err}).")

@@ -134,13 +134,17 @@ def test_an_upward_import_is_caught():
 
 def test_no_private_name_is_imported_across_modules():
     """A leading underscore means "this module only": ``from ltl_torchrl.x import _y`` anywhere
-    in the package is a violation (a package's ``__init__`` re-exporting its own is not)."""
+    in the package, its scripts or its benchmarks is a violation (a package's ``__init__``
+    re-exporting its own is not)."""
     found = []
-    for path in sorted(PACKAGE_DIR.rglob("*.py")):
+    root = PACKAGE_DIR.parent
+    paths = [*PACKAGE_DIR.rglob("*.py"), *(root / "scripts").glob("*.py"),
+             *(root / "benchmarks").glob("*.py")]
+    for path in sorted(paths):
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(node, ast.ImportFrom) and (node.level or (node.module or "")
                                                      .startswith(PACKAGE)):
-                found += [f"{module_name(path)}:{node.lineno} imports {a.name}"
+                found += [f"{path.relative_to(root)}:{node.lineno} imports {a.name}"
                           for a in node.names
                           if a.name.startswith("_") and not a.name.startswith("__")]
     assert not found, "private names imported across modules:\n" + "\n".join(found)

@@ -115,7 +115,7 @@ def evaluate(commands: Sequence, *, parser: Parser | None = None,
     return report
 
 
-def _load_model(path: str | None):
+def load_model(path: str | None):
     """``(parser, None)``, ``(None, seq2seq agent)``, or ``(None, None)`` for no path."""
     if path is None:
         return None, None
@@ -181,7 +181,7 @@ def run(args: argparse.Namespace) -> dict:
     commands = load_commands(args.split, require_formula=True)
     groups = groupings(commands, args.split, args.by)
     paths = args.checkpoint or [None]
-    models = [_load_model(path) for path in paths]  # a bad path fails before any scoring
+    models = [load_model(path) for path in paths]  # a bad path fails before any scoring
     planner = (load_planner(args.planner)
                if args.planner and any(agent is None for _, agent in models) else None)
     reports = []
