@@ -90,6 +90,14 @@ class ParserConfig:
                              f"model.emb_dim must be {MINILM_DIM}, got {self.emb_dim}")
 
 
+def _required(load, missing: type[ImportError], what: str):
+    """``load()``, its ``missing`` extra re-raised with what this parser reads."""
+    try:
+        return load()
+    except missing as err:
+        raise missing(f"{err}: this parser reads frozen {what}") from None
+
+
 class Parser(WordModelCheckpoint, nn.Module):
     """Encoder + formula decoder (+ generator). See the module docstring."""
 
@@ -115,19 +123,13 @@ class Parser(WordModelCheckpoint, nn.Module):
         self.contextual = cfg.embeddings == "minilm"
         self._sentences: dict[tuple[str, ...], list[int]] = {}  # minilm: words -> their ids
         if self.contextual:
-            try:
-                self._minilm = load_minilm()
-            except MiniLMMissing as err:
-                raise MiniLMMissing(f"{err}: this parser reads frozen {MINILM} vectors "
-                                    "(model.embeddings=minilm)") from None
-            self.encoder.embed.weight.requires_grad_(False)
+            self._minilm = _required(load_minilm, MiniLMMissing,
+                                     f"{MINILM} vectors (model.embeddings=minilm)")
         if self.frozen:
-            try:
-                self._glove = load_glove()
-            except GloveMissing as err:
-                raise GloveMissing(f"{err}: this parser reads frozen {NAME} vectors "
-                                   "(model.embeddings=frozen; finetune works without)") from None
+            self._glove = _required(load_glove, GloveMissing, f"{NAME} vectors "
+                                    "(model.embeddings=frozen; finetune works without)")
             self._message = init_glove(self.encoder.embed, words)
+        if self.frozen or self.contextual:
             self.encoder.embed.weight.requires_grad_(False)
 
     def init_embeddings(self) -> str:
