@@ -65,6 +65,8 @@ class WeakConfig:
     memory_keep: int = 0  # iml: formulas ranked per command, the `memory` best trained (0: memory)
     edits: int = 0  # iml: neighbours of each best formula rewarded per epoch, ranked by the
     #                 reward's factors and the describer when on (0: off)
+    beam: int = 0  # iml: after each exploration round from epoch 2 on, the parser's beam of
+    #                this width over every command is rewarded and offered to the memory (0: off)
     mine: int = 0  # iml: mined formulas per command offered to the memory before the first
     #                fit (ltl/mining.py; 0: off)
     mine_terms: int = 3  # iml: most temporal terms in a mined formula (1..3)

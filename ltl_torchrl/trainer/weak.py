@@ -36,7 +36,8 @@ reach it after every update.
   word names is learned first from where the training demonstrations go
   (:func:`~ltl_torchrl.models.lexicon.atom_names`): mining offers formulas over all of a
   command's named atoms first, and the exported parser keeps the names, so its beam returns
-  first the formulas that name them all (``Parser.named_first``).
+  first the formulas that name them all (``Parser.named_first``). With ``weak.beam`` k > 0,
+  from the second epoch on the parser's k-beam over every command joins the memory, rewarded.
 
 Schedules per epoch: the curriculum on the sampling budget (``budget_start`` tokens, +
 ``budget_step`` every ``budget_every`` epochs), ε from ``epsilon`` to ``epsilon_final``, α
@@ -92,6 +93,7 @@ from ltl_torchrl.trainer.loop import (
 from ltl_torchrl.trainer.parser_config import Config, WeakConfig, load_splits
 from ltl_torchrl.trainer.progress import bar
 from ltl_torchrl.trainer.weak_memory import (
+    beam_round,
     describer_prior,
     fit_lexicon,
     lexicon_prior,
@@ -146,6 +148,11 @@ def check(cfg: Config) -> None:
     if w.mine_constructions and w.mine <= 0:
         raise ConfigError("weak.mine_constructions adds terms to the mined formulas: it needs "
                           "weak.mine > 0")
+    if w.beam < 0:
+        raise ConfigError(f"weak.beam must be >= 0, got {w.beam}")
+    if w.beam > 0 and cfg.method != "iml":
+        raise ConfigError("weak.beam > 0 offers the parser's beam to the IML memory: it needs "
+                          "method=iml")
     if w.edits > 0 and cfg.method != "iml":
         raise ConfigError("weak.edits > 0 searches around the IML memory: it needs method=iml")
     unknown = sorted(set(w.wraps) - {"F", "G", "X", "!"})
@@ -370,6 +377,10 @@ def train(cfg: Config) -> dict:
                 t0 = time.monotonic()
                 add(mine_round(memory, rewards, cfg, named_sets, rank), 1)
                 sums["mine_s"] = time.monotonic() - t0
+            if w.beam and epoch > 0:  # what the fitted parser reads into each command
+                t0 = time.monotonic()
+                add(beam_round(memory, rewards, parser, tokens, lengths, w.beam, rank), 1)
+                sums["beam_s"] = time.monotonic() - t0
             if w.edits:
                 t0 = time.monotonic()
                 add(edit_round(memory, edit, rewards, prior, w.edits, rank), 1)

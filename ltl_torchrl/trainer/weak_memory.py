@@ -1,9 +1,10 @@
-"""How the IML memory of weak supervision is seeded and ranked (``trainer.weak``): mined
-formulas, and ranks that add ``λ log p(x | z)`` of a describer or of the word-alignment
-lexicon to ``log R``."""
+"""How the IML memory of weak supervision is seeded and ranked (``trainer.weak``): mined and
+beam-searched formulas, and ranks that add ``λ log p(x | z)`` of a describer or of the
+word-alignment lexicon to ``log R``."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import torch
@@ -15,6 +16,7 @@ from ltl_torchrl.ltl.mining import mine
 from ltl_torchrl.ltl.tokens import PAD
 from ltl_torchrl.models.describer import Describer
 from ltl_torchrl.models.lexicon import Lexicon
+from ltl_torchrl.models.parser import Parser
 from ltl_torchrl.trainer.parser_config import Config
 
 
@@ -62,6 +64,34 @@ def mine_round(memory: PseudoGold, rewards: FormulaRewards, cfg: Config,
           flush=True)
     added = memory.update(cs, fs, rewards(cs, fs), rank) if fs else 0
     return {"mined": float(len(fs)), "mine_added": float(added)}
+
+
+@torch.no_grad()
+def beam_round(memory: PseudoGold, rewards: FormulaRewards, parser: Parser, tokens: torch.Tensor,
+               lengths: torch.Tensor, width: int, rank=None, batch_size: int = 128
+               ) -> dict[str, float]:
+    """Offer the ``width`` formulas of the parser's beam over every command to the memory,
+    rewarded: what the parser learned from the commands it reads well, proposed for the long
+    ones that sampling and mining rarely reach (docs/spec.md §5.6). Counts for the logs."""
+    was = parser.training
+    parser.eval()
+    cs: list[int] = []
+    fs: list[Formula] = []
+    try:
+        for i in range(0, len(tokens), batch_size):
+            n = lengths[i: i + batch_size]
+            enc = parser.encode(tokens[i: i + batch_size, : int(n.max())].to(parser.device), n)
+            ids, scores = parser.beam(enc, width=width)
+            for k, (row, row_scores) in enumerate(zip(ids.tolist(), scores.tolist(),
+                                                      strict=True)):
+                for t, s in zip(row, row_scores, strict=True):
+                    if s > -math.inf:
+                        cs.append(i + k)
+                        fs.append(parser.formulas.decode(t))
+    finally:
+        parser.train(was)
+    added = memory.update(cs, fs, rewards(cs, fs), rank) if fs else 0
+    return {"beamed": float(len(fs)), "beam_added": float(added)}
 
 
 def prior_rank(prior: Prior, lam: float):

@@ -194,6 +194,8 @@ def test_a_resumed_run_ends_where_an_uninterrupted_one_does(data_dir, tmp_path, 
     (dict(method="reinforce", weak={"lexicon": 1.0}), "needs method=iml"),
     (dict(weak={"lexicon": 1.0, "describe": 1.0}), "set one to 0"),
     (dict(weak={"mine_constructions": True}), "needs weak.mine > 0"),
+    (dict(weak={"beam": -1}), "weak.beam must be"),
+    (dict(method="reinforce", weak={"beam": 4}), "needs method=iml"),
     (dict(model={"embeddings": "minilm", "emb_dim": 384}, collector={"kind": "multisync"}),
      "needs collector.kind=single"),
 ])
