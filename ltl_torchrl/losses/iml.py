@@ -82,10 +82,12 @@ class PseudoGold:
         return len(self.memory) / max(num_commands, 1)
 
     def update(self, commands: Sequence[int], formulas: Sequence[Formula | None],
-               rewards: Sequence[float] | torch.Tensor, score: Score | None = None) -> int:
+               rewards: Sequence[float] | torch.Tensor, score: Score | None = None,
+               ties: bool = False) -> int:
         """Add the positive-reward pairs, ranked by ``score(commands, formulas, rewards)``
         (default: the rewards), which sees only the distinct pairs not remembered yet;
-        returns how many entered a memory."""
+        returns how many entered a memory. A full memory kept by reward admits a tie first
+        come, first kept; with ``ties`` the better-scored of two tied formulas stays."""
         rewards = torch.as_tensor(rewards, dtype=torch.float32).reshape(-1).tolist()
         new: dict[tuple[int, Formula], float] = {}
         for c, f, r in zip(commands, formulas, rewards, strict=True):
@@ -96,6 +98,7 @@ class PseudoGold:
         cs, fs, rs = [c for c, _ in new], [f for _, f in new], list(new.values())
         scores = rs if score is None else [float(x) for x in score(cs, fs, rs)]
         by = 1 if self.keep_by == "score" else 0  # the slot of (reward, score) that keeps
+        key = (lambda v: v) if ties and by == 0 else (lambda v: v[by])
         added = 0
         for c, f, r, s in zip(cs, fs, rs, scores, strict=True):
             slot = self.memory.setdefault(c, {})
@@ -103,8 +106,8 @@ class PseudoGold:
                 slot[f] = (r, s)
                 added += 1
                 continue
-            worst = min(slot, key=lambda g: slot[g][by])
-            if (r, s)[by] > slot[worst][by]:
+            worst = min(slot, key=lambda g: key(slot[g]))
+            if key((r, s)) > key(slot[worst]):
                 del slot[worst]
                 slot[f] = (r, s)
                 added += 1

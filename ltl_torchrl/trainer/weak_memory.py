@@ -72,7 +72,9 @@ def beam_round(memory: PseudoGold, rewards: FormulaRewards, parser: Parser, toke
                ) -> dict[str, float]:
     """Offer the ``width`` formulas of the parser's beam over every command to the memory,
     rewarded: what the parser learned from the commands it reads well, proposed for the long
-    ones that sampling and mining rarely reach (docs/spec.md §5.6). Counts for the logs."""
+    ones that sampling and mining rarely reach (docs/spec.md §5.6); a formula that ties the
+    reward of one the memory holds replaces it when the rank scores it higher. Counts for the
+    logs."""
     was = parser.training
     parser.eval()
     cs: list[int] = []
@@ -90,7 +92,7 @@ def beam_round(memory: PseudoGold, rewards: FormulaRewards, parser: Parser, toke
                         fs.append(parser.formulas.decode(t))
     finally:
         parser.train(was)
-    added = memory.update(cs, fs, rewards(cs, fs), rank) if fs else 0
+    added = memory.update(cs, fs, rewards(cs, fs), rank, ties=True) if fs else 0
     return {"beamed": float(len(fs)), "beam_added": float(added)}
 
 

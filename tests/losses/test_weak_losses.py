@@ -196,6 +196,18 @@ def test_a_memory_kept_by_reward_is_ordered_by_score_and_lists_its_ties():
         PseudoGold(keep_by="words")
 
 
+def test_with_ties_a_better_scored_tie_replaces_the_worst_scored_one():
+    m = PseudoGold(size=1, keep=2, keep_by="reward")
+    f = [parse(s) for s in ("F apple", "G apple", "apple", "X apple")]
+    words = {"F apple": -3.0, "G apple": -1.0, "apple": 5.0, "X apple": -9.0}
+    score = lambda cs, fs, rs: [words[str(x)] for x in fs]  # noqa: E731
+    m.update([0, 0], f[:2], [0.5, 0.5], score)
+    assert m.update([0], [f[3]], [0.5], score, ties=True) == 0  # scores below both: stays out
+    assert m.update([0], [f[2]], [0.5], score, ties=True) == 1  # evicts F apple (-3)
+    assert {str(x) for x in m.memory[0]} == {"apple", "G apple"}
+    assert m.update([0], [f[0]], [0.25], score, ties=True) == 0  # a lower reward never enters
+
+
 def test_describer_learns_that_a_formula_naming_every_object_explains_the_command():
     """Fitted to (formula, command) rows, p(x | z) prefers for a new command the formula that
     names both of its objects over ones that leave one out or name another."""
