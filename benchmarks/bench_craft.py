@@ -4,7 +4,7 @@ Measures, for N = 1, 64, 1024 worlds:
 
 - ``CraftEnv``: ``env.step_and_maybe_reset`` in a loop (TorchRL's own auto-reset path: every
   episode ends at the 20-step horizon and is re-sampled), i.e. what a collector pays;
-- the raw world functions (``world.step`` + ``world.sample`` for finished rows), i.e. the
+- the raw world functions (``world.step`` + ``layout.sample`` for finished rows), i.e. the
   rules alone, without TensorDict / EnvBase;
 - ``CraftTaskEnv`` at N=1024 with a pool of sampled formulas (episodes end at success, failure
   or the horizon, so rows reset at different steps).
@@ -25,6 +25,7 @@ import torch  # noqa: E402
 
 from ltl_torchrl.envs import CraftEnv, CraftTaskEnv  # noqa: E402
 from ltl_torchrl.envs import world as W  # noqa: E402
+from ltl_torchrl.envs.layout import sample  # noqa: E402
 from ltl_torchrl.ltl import sample_mixed  # noqa: E402
 
 torch.set_num_threads(1)
@@ -70,14 +71,14 @@ def bench_env(env, n: int, seconds: float, repeats: int) -> float:
 def bench_world(n: int, seconds: float, repeats: int, horizon: int = W.HORIZON) -> float:
     actions = _actions(n)
     g = torch.Generator().manual_seed(0)
-    state = {"world": W.sample(n, g)[0]}
+    state = {"world": sample(n, g)[0]}
 
     def step(i):
         world, _ = W.step(state["world"], actions[i % len(actions)])
         done = world.steps >= horizon
         if done.any():  # re-sample the finished rows, as the env's auto-reset does
             rows = done.nonzero().squeeze(-1)
-            fresh, _ = W.sample(rows.numel(), g)
+            fresh, _ = sample(rows.numel(), g)
             world = W.World(*(x.index_copy(0, rows, y) for x, y in zip(world, fresh, strict=True)))
         state["world"] = world
 
@@ -113,8 +114,8 @@ def main() -> None:
         print(f"| {n} | {env_rate:,.0f} | {env_rate / env1:,.0f}x | {world_rate:,.0f} "
               f"| {world_rate / world1:,.0f}x | {overhead:,.0f} us |")
     print(f"\nCraftTaskEnv, N=1024, pool of {args.pool} sampled formulas: "
-          f"{task_rate:,.0f} steps/s ({task_env._table.num_states} DFA states, "
-          f"{task_env._table.size:,} table entries)")
+          f"{task_rate:,.0f} steps/s ({task_env.table.num_states} DFA states, "
+          f"{task_env.table.size:,} table entries)")
 
 
 if __name__ == "__main__":

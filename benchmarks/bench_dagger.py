@@ -27,6 +27,7 @@ import torch
 from ltl_torchrl.data.belief import belief_actions
 from ltl_torchrl.data.oracle import optimal_actions
 from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.actions import pad_actions
 from ltl_torchrl.envs.maps import layout_to_maps
 from ltl_torchrl.eval.planner import load_checkpoint_planner
 from ltl_torchrl.ltl import parse
@@ -48,7 +49,7 @@ def main() -> None:
     net = load_checkpoint_planner(args.checkpoint)
     run = rollout(net, formulas, layout_to_maps(*layout), greedy=False, grounded=True,
                   generator=torch.Generator().manual_seed(0))
-    actions = W.pad_actions(run["actions"], W.HORIZON)
+    actions = pad_actions(run["actions"], W.HORIZON)
     lengths = torch.tensor([len(a) for a in run["actions"]])
     states = int(lengths.sum())
 

@@ -24,8 +24,9 @@ from collections import defaultdict
 import torch
 
 from ltl_torchrl.data import MACHINE_GRAMMAR, TransitionCache, generate, solve, solve_batch
-from ltl_torchrl.data.oracle import letter_codes
+from ltl_torchrl.data.product import letter_codes
 from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.layout import sample_layout
 from ltl_torchrl.envs.maps import layout_to_maps, maps_to_layout
 from ltl_torchrl.ltl import BASE_ATOMS, ground, parse
 
@@ -55,7 +56,7 @@ def short_problems(count, max_len, seed=0):
     while sum(min(len(v), per) for v in by_len.values()) < per * max_len:
         formulas = [ground(parse(MACHINE_GRAMMAR.sample(rng).formula)) for _ in range(200)]
         req = torch.tensor([[a in f.atoms() for a in BASE_ATOMS] for f in formulas])
-        layout = W.sample_layout(len(formulas), gen, required=req)
+        layout = sample_layout(len(formulas), gen, required=req)
         sols = solve_batch(formulas, layout, gen, horizon=max_len)
         for f, m, s in zip(formulas, layout_to_maps(*layout), sols, strict=True):
             if s is not None and not s.at_start:

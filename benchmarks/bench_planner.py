@@ -19,10 +19,12 @@ import time
 
 import torch
 
-from ltl_torchrl.envs import world
 from ltl_torchrl.envs.formula_tensors import tree_tensors
+from ltl_torchrl.envs.layout import sample
+from ltl_torchrl.envs.memory import recall, see
 from ltl_torchrl.ltl import ground, sample_mixed
-from ltl_torchrl.models.planner import CompositionalPlanner, flatten_observation
+from ltl_torchrl.models.planner import CompositionalPlanner
+from ltl_torchrl.models.planner_arch import flatten_observation
 
 TREE = ("op", "children", "parent", "height", "num_nodes")
 
@@ -56,8 +58,8 @@ def main() -> None:
     m = max(f.size for f in forms)
     net = CompositionalPlanner(memory_hidden=args.memory, obs_hidden=args.hidden,
                                rnn_hidden=args.hidden)
-    w, ob = world.sample(args.batch, torch.Generator().manual_seed(args.seed))
-    memory = world.recall(w.grid, w.agent, world.see(w.agent)) if args.memory else None
+    w, ob = sample(args.batch, torch.Generator().manual_seed(args.seed))
+    memory = recall(w.grid, w.agent, see(w.agent)) if args.memory else None
     obs = flatten_observation(ob.window, ob.inventory, ob.facing, memory)
 
     def batches(groups):

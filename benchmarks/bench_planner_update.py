@@ -31,7 +31,7 @@ import torch
 from torchrl.collectors import Collector
 
 from ltl_torchrl.losses.a2c import LOSS_KEYS, A2CConfig, PlannerA2C
-from ltl_torchrl.models.planner import PlannerConfig
+from ltl_torchrl.models.planner_arch import PlannerConfig
 from ltl_torchrl.trainer.planner_utils import EnvConfig, make_actor_critic, make_env
 
 

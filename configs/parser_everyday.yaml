@@ -1,20 +1,17 @@
 # The supervised parser of everyday phrasing (docs/parser.md "Everyday phrasing"):
 #   python -m ltl_torchrl.data generate --variant everyday --out data/everyday
 #   python -m ltl_torchrl.trainer --config-name parser_everyday    # ~20 min on 2 cores
-# Gold formulas of data/everyday (sequencing and until common, test words unseen), every word
-# read in its sentence by the frozen all-MiniLM-L6-v2 encoder (the `minilm` extra).
+# Gold formulas of data/everyday (variant/parser/everyday.yaml), every word read in its sentence
+# by the frozen all-MiniLM-L6-v2 encoder (the `minilm` extra).
 # checkpoints/parser-supervised-everyday.pt is this run's export, copied.
 defaults:
   - parser
+  - override variant: everyday
   - _self_
-
-data:
-  dir: data/everyday
 
 model:
   emb_dim: 384              # MiniLM's hidden size
   embeddings: minilm
-  max_len: 24               # three-step sequences reach 22 tokens
 
 run:
   name: parser-everyday

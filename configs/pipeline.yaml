@@ -1,36 +1,40 @@
 # The main job (`make run`, `python -m ltl_torchrl.trainer`): data -> parser -> eval -> report.
-# Each group is the config of that stage (checked against its schema); unset wiring is filled
-# in by ltl_torchrl/trainer/pipeline.py (parser trains on data.out, eval scores parser.run.export
-# on data.out/test.jsonl into runs/<name>, report reads it). Override e.g. parser.optim.epochs=10.
+# Each section is checked against its schema (ltl_torchrl/cli/pipeline.py), composed from the
+# schema defaults (_data, _parser, _eval, _report) and, for the parser, the groups of
+# configs/parser_weak_rational.yaml (the recipe of checkpoints/parser-weak.pt); the wiring is
+# interpolated below. Override e.g. variant=open, parser.optim.epochs=10,
+# method@parser=reinforce, weak@parser=rational.
 defaults:
   - hydra_defaults
+  - _pipeline
+  - _data@data                                    # ltl_torchrl/cli/pipeline.py: DataConfig
+  - _parser@parser                                # ltl_torchrl/trainer/parser_config.py: Config
+  - method@parser: iml
+  - weak@parser: rational_lexicon
+  - _eval@eval                                    # ltl_torchrl/cli/pipeline.py: EvalConfig
+  - _report@report                                # ltl_torchrl/cli/pipeline.py: ReportConfig
+  - variant: machine                              # after the _<stage> nodes, which read it
   - _self_
 
-stage: pipeline
-name: pipeline          # eval.json, eval.md, report.md and PNGs go to runs/pipeline/
-root: runs
+stage: pipeline                 # eval.json, eval.md, report.md and PNGs go to <root>/<name>/
 
-data:                   # ltl_torchrl/trainer/data.py: Config
-  out: data/machine
-  variant: machine
-  seed: 0
-
-parser:                 # ltl_torchrl/trainer/parser_config.py: Config (+ skip_if_checkpoint)
-  method: iml           # the recipe of checkpoints/parser-weak.pt (configs/parser_weak_rational.yaml)
-  model: {enc_hidden: 64, dec_hidden: 128, attn_dim: 64, generator: true, embeddings: finetune}
-  optim: {lr: 2.0e-3, batch_size: 16, epochs: 30}
-  weak: {planner: checkpoints/planner.pt, reward: rational, early_factor: 0.01, mine: 16,
-         named_atoms: true, memory_keep: 8, lexicon: 1.0, weighting: best, select: reward}
+parser:
+  data:
+    dir: ${data.out}                              # trains on what the data step wrote
+  weak:
+    planner: ${eval.planner}    # one planner (read by the reward only with weak.reward=planner)
   run:
-    name: pipeline-parser       # runs/pipeline-parser: resumable checkpoint + logs
-    export: runs/pipeline/parser-weak.pt   # checkpoints/ keeps the released models
-    max_minutes: 11             # + setup, data, eval, report: within 20 minutes on 2 cores
+    name: ${name}-parser                          # runs/pipeline-parser: resumable + logs
+    export: ${root}/${name}/parser-weak.pt        # checkpoints/ keeps the released models
   skip_if_checkpoint: false     # true: reuse run.export when it exists
 
-eval:                   # ltl_torchrl/eval/stage.py: Config
-  planner: checkpoints/planner.pt   # Plan is skipped (noted) when missing
-  decode: beam
-  beam: 10
+eval:
+  checkpoint: ${parser.run.export}
+  split: ${data.out}/test.jsonl
+  run:
+    root: ${root}
+    name: ${name}
 
-report:                 # ltl_torchrl/eval/report.py: Config
-  tracks: 3
+report:
+  parser_run: ${parser.run.root}/${parser.run.name}
+  run: ${eval.run}

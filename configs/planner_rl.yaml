@@ -26,7 +26,7 @@ dagger:
   init: ""
 
 loss:
-  entropy_coeff: 0.01
+  entropy_coeff: 0.01       # constant: train.entropy_coeff_final is 0.01 too
 
 optim:
   lr: 1.0e-4
@@ -34,7 +34,6 @@ optim:
 train:
   max_minutes: 30
   bc_coeff: 1.0
-  entropy_coeff_final: 0.01
 
 run:
   name: planner-rl

@@ -40,12 +40,14 @@ import torch
 from ltl_torchrl.data.grammar import tokenize
 from ltl_torchrl.data.oracle import solve_batch
 from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.layout import sample_layout
 from ltl_torchrl.envs.maps import Map, layout_to_maps
 from ltl_torchrl.envs.render import render_execution, save_gif
 from ltl_torchrl.ltl import ACTIONS, BASE_ATOMS, Formula, parse, simplify
 from ltl_torchrl.models.parser import Parser as ParserModel
-from ltl_torchrl.models.planner import CompositionalPlanner, load_planner
+from ltl_torchrl.models.planner import CompositionalPlanner
 from ltl_torchrl.models.planner_api import planner_formulas, rollout
+from ltl_torchrl.models.planner_checkpoint import load_planner
 from ltl_torchrl.trainer.checkpoint import CheckpointError, load_checkpoint
 from ltl_torchrl.trainer.common import PACKAGE_DIR
 
@@ -305,7 +307,7 @@ class Planner:
 
 def random_map(formula: Formula | str, seed: int = 0, draws: int = 32) -> Map:
     """A map drawn as the dataset draws them: the formula's objects always placed, every other
-    one at random (:func:`~ltl_torchrl.envs.world.sample_layout`), kept when the oracle finds
+    one at random (:func:`~ltl_torchrl.envs.layout.sample_layout`), kept when the oracle finds
     a demonstration within the horizon and the formula does not already hold at the start;
     the first of ``draws`` such maps from a generator seeded with ``seed``.
 
@@ -317,7 +319,7 @@ def random_map(formula: Formula | str, seed: int = 0, draws: int = 32) -> Map:
     objects = {a.removeprefix("closer_") for a in grounded.atoms()}
     gen = torch.Generator().manual_seed(seed)
     required = torch.tensor([[a in objects for a in BASE_ATOMS]] * draws)
-    layout = W.sample_layout(draws, gen, required=required)
+    layout = sample_layout(draws, gen, required=required)
     found = solve_batch([grounded] * draws, layout, gen)
     for m, sol in zip(layout_to_maps(*layout), found, strict=True):
         if sol is not None and not sol.at_start:

@@ -10,9 +10,9 @@ payload's contents under ``"sha256"``; :func:`load_checkpoint` (and ``load_parse
 existed (the released ``checkpoints/``) have none and load as before.
 
 Runs. :func:`repo_path`, :func:`require_file`, :func:`run_dir`, :func:`save_config` and
-:func:`setup` are what a stage (training, or the ``eval`` / ``report`` stages of
-:mod:`ltl_torchrl.eval`) does before it starts; ``ltl_torchrl.trainer.common`` re-exports them
-beside the config validation.
+:func:`setup` are what a training stage or a pipeline step (the eval and report of
+:mod:`ltl_torchrl.eval.report`) does before it starts; ``ltl_torchrl.trainer.common``
+re-exports them beside the config validation.
 """
 
 from __future__ import annotations

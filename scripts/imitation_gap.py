@@ -18,7 +18,7 @@ import torch
 from tensordict import TensorDict
 
 from ltl_torchrl.losses.imitation import PlannerImitation
-from ltl_torchrl.models.planner import load_planner
+from ltl_torchrl.models.planner_checkpoint import load_planner
 from ltl_torchrl.trainer.checkpoint import load_checkpoint
 from ltl_torchrl.trainer.planner_utils import EnvConfig, make_demos
 

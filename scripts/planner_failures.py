@@ -34,6 +34,8 @@ import torch
 from ltl_torchrl.data.belief import named_kinds
 from ltl_torchrl.data.oracle import N_ACTIONS, optimal_actions
 from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.actions import pad_actions
+from ltl_torchrl.envs.layout import sample_layout
 from ltl_torchrl.envs.maps import maps_to_layout
 from ltl_torchrl.eval.planner import items_from_split, load_checkpoint_planner
 from ltl_torchrl.models import rollout
@@ -60,7 +62,7 @@ def posterior_maps(grid, agent, facing, required, want, gen, draws=20000, rounds
     kept = [grid[None]]
     while rounds and sum(map(len, kept)) < want:
         rounds -= 1
-        g, _, _ = W.sample_layout(draws, gen, required.expand(draws, -1))
+        g, _, _ = sample_layout(draws, gen, required.expand(draws, -1))
         g = g[g.flatten(1)[:, here] == W.EMPTY]
         _, o = W.start(g, agent.expand(len(g), -1), facing.expand(len(g)))
         kept.append(g[(o.window == obs.window).flatten(1).all(1)])
@@ -100,7 +102,7 @@ def main() -> None:
     formulas = out["formulas"]
     grid, agent, facing = maps_to_layout([it.map for it in items])
     named = named_kinds(formulas)
-    actions = W.pad_actions(out["actions"], W.HORIZON)
+    actions = pad_actions(out["actions"], W.HORIZON)
     lengths = torch.tensor([len(a) for a in out["actions"]])
     optimal, distance = optimal_actions(formulas, (grid, agent, facing), actions, lengths)
     rows = torch.arange(len(items))

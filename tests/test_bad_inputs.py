@@ -17,9 +17,9 @@ import gymnasium
 import torch
 
 import ltl_torchrl.envs  # noqa: F401  (registers the Gymnasium ids)
-from ltl_torchrl.data.__main__ import main as data_main
+from ltl_torchrl.cli.data import main as data_main
+from ltl_torchrl.cli.eval import main as eval_main
 from ltl_torchrl.envs import CraftEnv, CraftTaskEnv, Map
-from ltl_torchrl.eval.__main__ import main as eval_main
 from ltl_torchrl.ltl import Atom, F, G, accepts, equivalence, equivalent, from_rpn, parse
 from ltl_torchrl.models import CompositionalPlanner, save_planner
 from ltl_torchrl.trainer.checkpoint import load_checkpoint, save_checkpoint

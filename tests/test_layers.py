@@ -1,11 +1,14 @@
-"""The package's layers import only the layers below them.
+"""The package's layers import only the layers below them, and no module imports itself back.
 
 Bottom to top: ``runtime`` (checkpoint files, run directories; no other ``ltl_torchrl``
 module), ``ltl``, ``envs``, ``data``, ``models``, ``losses``, ``eval``, ``collectors``,
-``trainer``, then the top: ``api``, ``parse`` and the package's own ``__init__`` /
-``__main__``. Every module of the package is parsed with :mod:`ast`; every import of an
-``ltl_torchrl`` module (absolute or relative, at module level or inside a function) is mapped
-to its layer, and one of a layer above the importer's is a violation.
+``trainer``, ``api`` (the five-minute library), ``cli`` (every command line's logic), then the
+top: the entry points, i.e. every ``__main__`` module (``python -m ltl_torchrl.<x>``), the
+``ltl_torchrl.parse`` shim and the package's own ``__init__``. Every module of the package is
+parsed with :mod:`ast`; every import of an ``ltl_torchrl`` module (absolute or relative, at
+module level or inside a function) is mapped to its layer, and one of a layer above the
+importer's is a violation; so is an import cycle. An entry point is a shim: a few lines that
+call ``ltl_torchrl.cli.<x>.main``.
 """
 
 from __future__ import annotations
@@ -18,13 +21,14 @@ import pytest
 PACKAGE = "ltl_torchrl"
 PACKAGE_DIR = Path(__file__).resolve().parents[1] / PACKAGE
 LAYERS = ("runtime", "ltl", "envs", "data", "models", "losses", "eval", "collectors", "trainer",
-          "top")
+          "api", "cli", "top")
 RANK = {name: i for i, name in enumerate(LAYERS)}
-TOP = {"api", "parse", "__init__", "__main__"}
+#: The entry points besides the ``__main__`` modules: ``python -m ltl_torchrl.parse``'s shim.
+ENTRY_MODULES = {f"{PACKAGE}.parse"}
 
 #: Known violations, ``(importing module, imported module): reason``. Each entry must still be
 #: a violation (a stale one fails :func:`test_allow_list_is_current`); anything else fails
-#: :func:`test_no_module_imports_a_layer_above_its_own`. Empty: the last ones (models/parser.py,
+#: :func:`test_no_module_imports_a_layer_above_its_own`. The earlier ones (models/parser.py,
 #: models/planner.py and eval/parser.py importing trainer.checkpoint; eval/stage.py and
 #: eval/report.py importing trainer.common; eval/planner.py importing trainer.planner_utils)
 #: were fixed by moving what they need into ltl_torchrl/runtime.py and
@@ -33,16 +37,21 @@ ALLOWED: dict[tuple[str, str], str] = {}
 
 
 def module_name(path: Path) -> str:
-    """``ltl_torchrl/eval/stage.py`` -> ``ltl_torchrl.eval.stage`` (a package: its name)."""
+    """``ltl_torchrl/eval/report.py`` -> ``ltl_torchrl.eval.report`` (a package: its name)."""
     parts = path.relative_to(PACKAGE_DIR.parent).with_suffix("").parts
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
+def is_entry_point(module: str) -> bool:
+    """A ``__main__`` module, the ``parse`` shim or the package itself."""
+    return module == PACKAGE or module in ENTRY_MODULES or module.endswith(".__main__")
+
+
 def layer_of(module: str) -> str:
-    """The layer of an ``ltl_torchrl`` module name (``ltl_torchrl`` itself is the top)."""
+    """The layer of an ``ltl_torchrl`` module name (the entry points are the top)."""
     parts = module.split(".")
     assert parts[0] == PACKAGE, module
-    if len(parts) == 1 or parts[1] in TOP:
+    if is_entry_point(module):
         return "top"
     if parts[1] not in RANK:
         raise KeyError(f"{module}: no layer for {parts[1]!r}; add it to tests/test_layers.py")
@@ -103,6 +112,49 @@ def test_allow_list_is_current():
     assert not set(ALLOWED) - current, "no longer violations: remove them from ALLOWED"
 
 
+def entry_points() -> list[Path]:
+    return sorted(p for p in PACKAGE_DIR.rglob("*.py")
+                  if is_entry_point(module_name(p)) and p.name != "__init__.py")
+
+
+def test_the_entry_points_are_shims_of_the_cli_layer():
+    """Every ``python -m`` target is at most four statements (a docstring aside) that import
+    from ``ltl_torchrl.cli`` only, and its ``__main__`` block calls that module's ``main`` (or
+    the app's ``cli``)."""
+    paths = entry_points()
+    assert {module_name(p) for p in paths} >= {
+        f"{PACKAGE}.{m}" for m in ("trainer.__main__", "data.__main__", "eval.__main__",
+                                   "collectors.__main__", "parse")}
+    for path in paths:
+        module = module_name(path)
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        body = [n for n in tree.body if not (isinstance(n, ast.Expr)
+                                            and isinstance(n.value, ast.Constant))]
+        assert len(body) <= 4, f"{module}: {len(body)} statements, not a shim"
+        targets = {name for _, name in imported_modules(path.read_text(encoding="utf-8"),
+                                                         module, False)}
+        assert targets and all(t.startswith(f"{PACKAGE}.cli.") for t in targets), (module,
+                                                                                   targets)
+        [guard] = [n for n in body if isinstance(n, ast.If)]
+        calls = {n.func.id for n in ast.walk(guard) if isinstance(n, ast.Call)
+                 and isinstance(n.func, ast.Name)}
+        assert calls & {"main", "cli"}, module
+
+
+def test_no_library_module_is_an_entry_point():
+    """Only the entry points (and the cli layer, whose modules are imported by them) are run:
+    no library module has an ``if __name__ == "__main__":`` block."""
+    found = []
+    for path in sorted(PACKAGE_DIR.rglob("*.py")):
+        module = module_name(path)
+        if is_entry_point(module):
+            continue
+        for node in ast.parse(path.read_text(encoding="utf-8")).body:
+            if isinstance(node, ast.If) and "__main__" in ast.unparse(node.test):
+                found.append(module)
+    assert not found, f"entry points outside the shims: {found}"
+
+
 def test_runtime_imports_no_other_layer():
     path = PACKAGE_DIR / "runtime.py"
     assert imported_modules(path.read_text(encoding="utf-8"), f"{PACKAGE}.runtime", False) == []
@@ -111,7 +163,7 @@ def test_runtime_imports_no_other_layer():
 @pytest.mark.parametrize("source, module, expected", [
     ("from ltl_torchrl.trainer.checkpoint import x", "ltl_torchrl.models.parser",
      ["ltl_torchrl.trainer.checkpoint"]),
-    ("def f():\n    from ..trainer import common\n", "ltl_torchrl.eval.stage",
+    ("def f():\n    from ..trainer import common\n", "ltl_torchrl.eval.report",
      ["ltl_torchrl.trainer.common"]),
     ("from . import planner", "ltl_torchrl.models", ["ltl_torchrl.models.planner"]),
     ("from .planner import load_planner", "ltl_torchrl.models", ["ltl_torchrl.models.planner"]),
@@ -130,6 +182,19 @@ def test_an_upward_import_is_caught():
     [(_, name)] = imported_modules("def f():\n    from ..trainer.common import setup\n",
                                    "ltl_torchrl.models.planner", False)
     assert RANK[layer_of(name)] > RANK[layer_of("ltl_torchrl.models.planner")]
+
+
+def test_the_layers_at_the_top():
+    """``... → collectors → trainer → api → cli → entry points``: a library layer importing
+    the cli is upward, an entry point importing it is not."""
+    assert layer_of("ltl_torchrl.cli.pipeline") == "cli"
+    for entry in ("ltl_torchrl.trainer.__main__", "ltl_torchrl.eval.__main__",
+                  "ltl_torchrl.data.__main__", "ltl_torchrl.parse", "ltl_torchrl"):
+        assert layer_of(entry) == "top", entry
+    assert RANK["collectors"] < RANK["trainer"] < RANK["api"] < RANK["cli"] < RANK["top"]
+    [(_, name)] = imported_modules("from ltl_torchrl.cli.stages import run_stage\n",
+                                   "ltl_torchrl.trainer.parser", False)
+    assert RANK[layer_of(name)] > RANK[layer_of("ltl_torchrl.trainer.parser")]
 
 
 def test_no_private_name_is_imported_across_modules():
@@ -201,3 +266,4 @@ def test_no_import_cycles():
 
 def test_a_cycle_is_caught():
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert cycles({"a": {"b"}, "b": {"a"}, "c": {"c"}}) == [["a", "b"]]  # a self-import is none

@@ -38,6 +38,13 @@ def installed(tmp_path_factory) -> tuple[Path, dict]:
     (wheel,) = (tmp / "dist").glob("ltl_torchrl-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
     assert "ltl_torchrl/configs/pipeline.yaml" in names
+    # one command per verb: the standalone data / eval / report stages are gone
+    assert not {f"ltl_torchrl/configs/{n}.yaml" for n in ("data", "eval", "report")} & set(names)
+    (entry_points,) = [n for n in names if n.endswith(".dist-info/entry_points.txt")]
+    scripts = zipfile.ZipFile(wheel).read(entry_points).decode()
+    for line in ("ltl-parse = ltl_torchrl.cli.parse:main", "ltl-train = ltl_torchrl.cli.app:cli",
+                 "ltl-eval = ltl_torchrl.cli.eval:main", "ltl-data = ltl_torchrl.cli.data:main"):
+        assert line in scripts.splitlines(), scripts
     assert any(n.endswith("licenses/LICENSE") for n in names)
     venv = tmp / "venv"
     run(sys.executable, "-m", "venv", "--without-pip", str(venv))
@@ -70,4 +77,8 @@ def test_console_scripts_run_outside_the_repo(installed, tmp_path):
     assert "pipeline" in help_text and "stage" in help_text
     for script in ("ltl-eval", "ltl-data"):
         assert "usage:" in run(str(bin_dir / script), "--help", cwd=tmp_path, env=env)
+    for module in ("ltl_torchrl.eval", "ltl_torchrl.data", "ltl_torchrl.parse",
+                   "ltl_torchrl.collectors"):  # the -m entry shims of the installed package
+        assert "usage:" in run(str(bin_dir / "python"), "-m", module, "--help", cwd=tmp_path,
+                               env=env)
     assert sorted(p.name for p in tmp_path.iterdir()) == []  # nothing written where it ran

@@ -1,7 +1,5 @@
-"""``python -m ltl_torchrl.collectors --rank R --num-workers W --master-addr A --master-port P``:
-one collection node of a ``collector.launcher=submitit_delayed`` run (``docs/scaling.md``)."""
-
-from ltl_torchrl.collectors.factory import worker_main
+"""``python -m ltl_torchrl.collectors``: the entry shim of :mod:`ltl_torchrl.cli.collectors`."""
+from ltl_torchrl.cli.collectors import main
 
 if __name__ == "__main__":
-    worker_main()
+    main()

@@ -17,7 +17,8 @@ rendezvous port is a free one unless ``collector.tcp_port`` (or ``TCP_PORT``) na
 Multi-node (``docs/scaling.md``): ``launcher=submitit`` submits one SLURM job per worker
 (``collector.slurm`` holds the executor settings); ``launcher=submitit_delayed`` waits for workers
 started by hand or by ``srun`` on any machine with ``python -m ltl_torchrl.collectors --rank R
---num-workers W --master-addr HOST --master-port PORT`` (:func:`worker_main`).
+--num-workers W --master-addr HOST --master-port PORT`` (``cli/collectors.py``, served by
+:func:`run_worker`).
 """
 
 from __future__ import annotations
@@ -245,31 +246,3 @@ def run_worker(rank: int, num_workers: int, master_addr: str, master_port: int,
         raise ValueError(f"--rank must be in [1, {num_workers}] (rank 0 is the trainer)")
     torch.set_num_threads(threads)
     _distributed_init_delayed(rank, backend, master_addr, int(master_port), num_workers + 1)
-
-
-def worker_main(argv: list[str] | None = None) -> None:
-    """``python -m ltl_torchrl.collectors --rank R --num-workers W --master-addr A
-    --master-port P``; ``RANK``, ``MASTER_ADDR``, ``MASTER_PORT`` are the defaults."""
-    import argparse
-
-    env = os.environ
-    p = argparse.ArgumentParser(prog="python -m ltl_torchrl.collectors",
-                                description="a collection node of collector.kind=distributed, "
-                                            "collector.launcher=submitit_delayed")
-    p.add_argument("--rank", type=int, default=env.get("RANK"), required="RANK" not in env,
-                   help="1..num-workers (the trainer is rank 0)")
-    p.add_argument("--num-workers", type=int, required=True, help="collector.num_workers")
-    p.add_argument("--master-addr", default=env.get("MASTER_ADDR"),
-                   required="MASTER_ADDR" not in env, help="the trainer's host")
-    p.add_argument("--master-port", type=int, default=env.get("MASTER_PORT"),
-                   required="MASTER_PORT" not in env, help="collector.tcp_port")
-    p.add_argument("--backend", default="gloo", help="collector.dist_backend")
-    p.add_argument("--threads", type=int, default=1, help="torch threads of this node")
-    args = p.parse_args(argv)
-    run_worker(args.rank, args.num_workers, args.master_addr, args.master_port,
-               args.backend, args.threads)
-    # torchrl's weight-receiver thread stays blocked in a TCPStore read after the shutdown and
-    # aborts the interpreter at exit once the trainer is gone: leave without finalizing.
-    print(f"[collector node {args.rank}] shut down by the trainer", flush=True)
-    sys.stderr.flush()
-    os._exit(0)

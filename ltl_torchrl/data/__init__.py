@@ -38,7 +38,8 @@ from .io import (
     parse_command,
     write_commands,
 )
-from .oracle import Solution, TransitionCache, solve, solve_batch
+from .oracle import Solution, solve, solve_batch
+from .product import TransitionCache
 from .replay import replay_actions, replay_many
 from .splits import assign_splits
 

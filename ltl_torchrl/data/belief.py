@@ -25,12 +25,8 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor
 
-from ltl_torchrl.data.oracle import (
-    N_ACTIONS,
-    TransitionCache,
-    letter_codes,
-    shortest_continuations,
-)
+from ltl_torchrl.data.oracle import N_ACTIONS, shortest_continuations
+from ltl_torchrl.data.product import TransitionCache, letter_codes
 from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.craft import CraftEnv
 from ltl_torchrl.ltl import BASE_ATOMS, Formula, ground, parse

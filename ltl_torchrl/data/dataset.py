@@ -38,6 +38,7 @@ import torch
 from tqdm.auto import tqdm
 
 from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.layout import sample_layout
 from ltl_torchrl.envs.maps import layout_to_maps
 from ltl_torchrl.ltl import BASE_ATOMS, CLASSES, PAPER_CLASS_COUNTS, accepts_cached, ground, parse
 
@@ -45,7 +46,8 @@ from .grammar import load_grammar, tokenize
 from .grammars.everyday import HELD_OUT
 from .heldout_words import hold_out_words
 from .io import SPLITS, Command, Demo, write_commands, write_json
-from .oracle import TransitionCache, solve_batch
+from .oracle import solve_batch
+from .product import TransitionCache
 from .splits import assign_splits
 
 VARIANTS = ("machine", "open", "everyday")
@@ -144,7 +146,7 @@ def generate(
         rounds += 1
         rows = [i for i in pending for _ in range(demos - len(slots[i].demos))]
         required = torch.tensor([slots[i].required for i in rows], dtype=torch.bool)
-        layout = W.sample_layout(len(rows), map_gen, required=required)
+        layout = sample_layout(len(rows), map_gen, required=required)
         found = solve_batch(
             [slots[i].formula for i in rows], layout, oracle_gen, horizon, cache=cache
         )

@@ -40,15 +40,8 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor
 
-from ltl_torchrl.data.oracle import (
-    N_ACTIONS,
-    TransitionCache,
-    letter_codes,
-    optimal_actions,
-    state_key,
-    step_codes,
-    take_rows,
-)
+from ltl_torchrl.data.oracle import N_ACTIONS, optimal_actions, state_key, take_rows
+from ltl_torchrl.data.product import TransitionCache, letter_codes, step_codes
 from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.ltl import ACTIONS, Formula, ground

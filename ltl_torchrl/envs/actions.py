@@ -1,13 +1,16 @@
-"""The one check of the actions that enter the Craft envs (``CraftEnv._step``, hence
-``CraftTaskEnv`` and the Gymnasium env too): an action that is not exactly one of ``ACTIONS``
-raises ``ValueError`` instead of running as another one (an index of 5 or 255 as ``use``, 4.9
-truncated to 4, a soft or all-zero one-hot as ``down``). The check is vectorised: a few
-microseconds a batched step.
+"""Actions as they enter the Craft world: the one check of the actions a Craft env steps
+(:func:`action_rows`, in ``CraftEnv._step``, hence ``CraftTaskEnv`` and the Gymnasium env too),
+and action sequences given by name or index (:func:`action_ids`, :func:`pad_actions`).
+
+An action that is not exactly one of ``ACTIONS`` raises ``ValueError`` instead of running as
+another one (an index of 5 or 255 as ``use``, 4.9 truncated to 4, a soft or all-zero one-hot as
+``down``). The check is vectorised: a few microseconds a batched step.
 """
 
 from __future__ import annotations
 
 import torch
+from torch import Tensor
 
 from ltl_torchrl.ltl.symbols import ACTIONS
 
@@ -68,3 +71,31 @@ def _one_hot_rows(action: torch.Tensor, batch: torch.Size, where: str) -> torch.
         raise ValueError(f"{where}: action [{bad}] is not a one-hot over ACTIONS (one 1, the "
                          "rest 0)")
     return rows
+
+
+def action_ids(actions) -> list[int]:
+    """Indices into ``ACTIONS`` of a sequence of actions given by name or index (a tensor too).
+
+    Raises:
+        ValueError: an unknown name or an index out of range (the message names it).
+    """
+    if isinstance(actions, Tensor):
+        actions = actions.tolist()
+    out = []
+    for a in actions:
+        i = ACTIONS.index(a) if isinstance(a, str) and a in ACTIONS else a
+        if isinstance(i, str) or not 0 <= int(i) < len(ACTIONS):
+            raise ValueError(f"unknown action {a!r}: use one of {ACTIONS} or its index")
+        out.append(int(i))
+    return out
+
+
+def pad_actions(sequences, length: int | None = None, device=None) -> Tensor:
+    """``int64 [N, length]`` action indices of ``N`` sequences (names or indices), zero-padded
+    (``length`` defaults to the longest sequence)."""
+    ids = [action_ids(seq) for seq in sequences]
+    out = torch.zeros(len(ids), max(map(len, ids), default=0) if length is None else length,
+                      dtype=torch.int64)
+    for i, seq in enumerate(ids):
+        out[i, : len(seq)] = torch.tensor(seq, dtype=torch.int64)
+    return out.to(device)

@@ -1,22 +1,29 @@
-"""``CraftEnv``: the batched, stateless TorchRL env of the Craft world (docs/spec.md §2)."""
+"""``CraftEnv``: the batched, stateless TorchRL env of the Craft world (docs/spec.md §2); the
+specs and tensordict conversions it shares with ``CraftTaskEnv`` are in :mod:`.tensordicts`."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
 import torch
-from tensordict import TensorDict, TensorDictBase
-from torchrl.data.tensor_specs import Binary, Bounded, Categorical, Composite, OneHot, Unbounded
+from tensordict import TensorDictBase
 from torchrl.envs.common import EnvBase
 
 from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.actions import action_rows
+from ltl_torchrl.envs.layout import sample
 from ltl_torchrl.envs.maps import Map, layout_to_maps, maps_to_layout
-from ltl_torchrl.ltl.symbols import ACTIONS, BASE_ATOMS
-
-# ("grid", "agent", "facing", "inventory", "distance", "closer", "steps")
-WORLD_KEYS = W.World._fields
-OBSERVATION_KEYS = W.Observation._fields  # ("window", "inventory", "facing", "propositions")
+from ltl_torchrl.envs.memory import recall, see
+from ltl_torchrl.envs.tensordicts import (
+    craft_specs,
+    flat_rows,
+    merge_rows,
+    set_not_done,
+    step_entries,
+    to_tensordict,
+    world_from_tensordict,
+)
+from ltl_torchrl.ltl.symbols import BASE_ATOMS
 
 
 class CraftEnv(EnvBase):
@@ -41,7 +48,7 @@ class CraftEnv(EnvBase):
             ``int64 [*B]`` action index into ``ACTIONS = (down, up, left, right, use)``.
         seed (int, optional): seed of the map sampler (``torch.Generator``).
         memory (bool, optional): also observe ``memory``, every cell seen since the reset,
-            centred on the robot (:func:`~ltl_torchrl.envs.world.recall`), and carry the
+            centred on the robot (:func:`~ltl_torchrl.envs.memory.recall`), and carry the
             ``seen`` cells as state. Default ``False`` (the observation of docs/spec.md §2.6).
 
     TensorDict keys (``B`` the batch shape):
@@ -135,94 +142,15 @@ class CraftEnv(EnvBase):
         self.set_seed(seed)
 
     # ----------------------------------------------------------------------------------------
-    # specs
-
-    def _world_spec(self) -> Composite:
-        B, d, i64 = self.batch_size, self.device, torch.int64
-        return Composite(
-            grid=Bounded(0, W.N_OBJECTS, shape=(*B, W.SIZE, W.SIZE), dtype=i64, device=d),
-            agent=Bounded(0, W.SIZE - 1, shape=(*B, 2), dtype=i64, device=d),
-            facing=Bounded(0, len(W.FACINGS) - 1, shape=B, dtype=i64, device=d),
-            inventory=Unbounded(shape=(*B, W.N_ITEMS), dtype=i64, device=d),
-            distance=Bounded(0, W.ABSENT_DISTANCE, shape=(*B, W.N_OBJECTS), dtype=i64, device=d),
-            closer=Binary(n=W.N_OBJECTS, shape=(*B, W.N_OBJECTS), dtype=torch.bool, device=d),
-            steps=Unbounded(shape=B, dtype=i64, device=d),
-            shape=B,
-            device=d,
-        )
+    # specs and entries (ltl_torchrl.envs.tensordicts)
 
     def _make_specs(self) -> None:
-        B, d = self.batch_size, self.device
-        view = (W.N_CHANNELS, W.VIEW, W.VIEW)
-        self.full_observation_spec = Composite(
-            window=Bounded(0.0, 1.0, shape=(*B, *view), dtype=torch.float32, device=d),
-            inventory=Unbounded(shape=(*B, W.N_ITEMS), dtype=torch.float32, device=d),
-            facing=Bounded(0.0, 1.0, shape=(*B, len(W.FACINGS)), dtype=torch.float32, device=d),
-            propositions=Binary(
-                n=W.N_PROPOSITIONS, shape=(*B, W.N_PROPOSITIONS), dtype=torch.bool, device=d
-            ),
-            world=self._world_spec(),
-            shape=B,
-            device=d,
-        )
-        self.state_spec = Composite(world=self._world_spec(), shape=B, device=d)
-        if self.memory:
-            mem = (W.N_CHANNELS, W.MEMORY, W.MEMORY)
-            self.full_observation_spec["memory"] = Bounded(
-                0.0, 1.0, shape=(*B, *mem), dtype=torch.float32, device=d
-            )
-            seen = Binary(shape=(*B, W.FRAME, W.FRAME), dtype=torch.bool, device=d)
-            self.full_observation_spec["seen"] = seen
-            self.state_spec["seen"] = seen.clone()
-        if self.one_hot_actions:
-            self.action_spec = OneHot(len(ACTIONS), shape=(*B, len(ACTIONS)), device=d)
-        else:
-            self.action_spec = Categorical(len(ACTIONS), shape=B, dtype=torch.int64, device=d)
-        self.reward_spec = Unbounded(shape=(*B, 1), dtype=torch.float32, device=d)
-        done = Categorical(2, shape=(*B, 1), dtype=torch.bool, device=d)
-        self.full_done_spec = Composite(
-            done=done, terminated=done.clone(), truncated=done.clone(), shape=B, device=d
-        )
-
-    # ----------------------------------------------------------------------------------------
-    # TensorDict <-> World
-
-    @staticmethod
-    def world_from_tensordict(td: TensorDictBase) -> W.World:
-        """The :class:`~ltl_torchrl.envs.world.World` of ``td["world"]``, rows flattened."""
-        node = td.get("world")
-        n = td.batch_size.numel()
-        return W.World(*(flat_rows(node.get(k), n, td.batch_dims) for k in WORLD_KEYS))
-
-    def _to_tensordict(
-        self,
-        world: W.World,
-        obs: W.Observation,
-        batch: torch.Size,
-        extra: dict[str, torch.Tensor] | None = None,
-    ) -> TensorDict:
-        """Observation, world and ``extra`` entries from flat rows (``batch``: output shape)."""
-        nb = len(batch)
-        out = {k: _unrows(v, batch, nb) for k, v in zip(OBSERVATION_KEYS, obs, strict=True)}
-        if extra:
-            out.update({k: _unrows(v, batch, nb) for k, v in extra.items()})
-        # `_new_unsafe` skips TensorDict's per-entry validation: shapes hold by construction
-        out["world"] = TensorDict._new_unsafe(
-            {k: _unrows(v, batch, nb) for k, v in zip(WORLD_KEYS, world, strict=True)},
-            batch_size=batch,
-            device=self.device,
-        )
-        return TensorDict._new_unsafe(out, batch_size=batch, device=self.device)
-
-    @staticmethod
-    def _step_entries(reward, terminated, truncated) -> dict[str, torch.Tensor]:
-        """Reward and done flags as ``[n, 1]`` rows from ``[n]`` tensors."""
-        return {
-            "reward": reward[:, None],
-            "terminated": terminated[:, None],
-            "truncated": truncated[:, None],
-            "done": (terminated | truncated)[:, None],
-        }
+        specs = craft_specs(self.batch_size, self.device, self.memory, self.one_hot_actions)
+        self.full_observation_spec = specs.full_observation_spec
+        self.state_spec = specs.state_spec
+        self.action_spec = specs.action_spec
+        self.reward_spec = specs.reward_spec
+        self.full_done_spec = specs.full_done_spec
 
     def _memory_entries(self, world: W.World, td: TensorDictBase | None = None
                         ) -> dict[str, torch.Tensor]:
@@ -232,15 +160,8 @@ class CraftEnv(EnvBase):
             return {}
         seen = None if td is None else flat_rows(td.get("seen"), td.batch_size.numel(),
                                                  td.batch_dims)
-        seen = W.see(world.agent, seen)
-        return {"seen": seen, "memory": W.recall(world.grid, world.agent, seen)}
-
-    @staticmethod
-    def _set_not_done(td: TensorDict) -> TensorDict:
-        """Reset outputs: every done flag False."""
-        for key in ("terminated", "truncated", "done"):
-            td.set(key, torch.zeros((*td.batch_size, 1), dtype=torch.bool, device=td.device))
-        return td
+        seen = see(world.agent, seen)
+        return {"seen": seen, "memory": recall(world.grid, world.agent, seen)}
 
     # ----------------------------------------------------------------------------------------
     # EnvBase API
@@ -259,12 +180,12 @@ class CraftEnv(EnvBase):
                            f"{type(self).__name__}.step")
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        world, obs = W.step(self.world_from_tensordict(tensordict), self._action_rows(tensordict))
+        world, obs = W.step(world_from_tensordict(tensordict), self._action_rows(tensordict))
         truncated = world.steps >= self.horizon
         reward = torch.zeros(truncated.shape, device=truncated.device)
-        done = self._step_entries(reward, torch.zeros_like(truncated), truncated)
+        done = step_entries(reward, torch.zeros_like(truncated), truncated)
         done.update(self._memory_entries(world, tensordict))
-        return self._to_tensordict(world, obs, tensordict.batch_size, done)
+        return to_tensordict(world, obs, tensordict.batch_size, self.device, done)
 
     def _reset(
         self,
@@ -277,8 +198,9 @@ class CraftEnv(EnvBase):
     ) -> TensorDictBase:
         batch, rows = self._reset_rows(tensordict, maps)
         world, obs = self._start_rows(tensordict, batch, rows, set_state, maps, required)
-        out = self._merge_rows(tensordict, batch, rows, world, obs, self._memory_entries(world))
-        return self._set_not_done(out)
+        out = merge_rows(tensordict, batch, rows, world, obs, self.device,
+                         self._memory_entries(world))
+        return set_not_done(out)
 
     def _set_seed(self, seed: int | None) -> None:
         self._generator = torch.Generator(device=self._world_device)
@@ -331,7 +253,7 @@ class CraftEnv(EnvBase):
                 raise ValueError(f"got {len(maps)} maps for {k} reset rows of a batch of {n}")
             return W.start(*maps_to_layout(maps, device))
         if set_state:
-            state = self.world_from_tensordict(tensordict)
+            state = world_from_tensordict(tensordict)
             layout = (state.grid, state.agent, state.facing, state.inventory)
             if rows is not None:
                 layout = tuple(x.index_select(0, rows) for x in layout)
@@ -340,59 +262,16 @@ class CraftEnv(EnvBase):
             required = required.reshape(n, W.N_OBJECTS)
             if rows is not None:
                 required = required.index_select(0, rows.to(required.device))
-        return W.sample(k, self._generator, required, self.place_prob)
-
-    def _merge_rows(
-        self,
-        tensordict: TensorDictBase | None,
-        batch: torch.Size,
-        rows: torch.Tensor | None,
-        world: W.World,
-        obs: W.Observation,
-        extra: dict[str, torch.Tensor] | None = None,
-    ) -> TensorDict:
-        """Full-batch reset output: reset ``rows`` from ``world``/``obs``/``extra`` (flat
-        rows of the reset rows only), the other rows as in the input ``tensordict``."""
-        extra = extra or {}
-        if rows is None:
-            return self._to_tensordict(world, obs, batch, extra)
-        n = batch.numel()
-        if tensordict is None or "world" not in tensordict.keys():
-            # auto-reset (the input holds only "_reset"): TorchRL keeps the other rows itself,
-            # so they may hold anything; here, copies of a reset row (one gather per entry)
-            order = torch.arange(len(rows), device=rows.device)
-            spread = rows.new_zeros(n).index_copy_(0, rows, order)
-
-            def take(x: torch.Tensor) -> torch.Tensor:
-                return x.index_select(0, spread)
-
-            world, obs = W.World(*map(take, world)), W.Observation(*map(take, obs))
-            return self._to_tensordict(world, obs, batch, {k: take(x) for k, x in extra.items()})
-        base = self.world_from_tensordict(tensordict)
-        base_obs = W.observe(base)
-        base_extra = {}
-        for key, x in extra.items():
-            old = tensordict.get(key, None)
-            base_extra[key] = (
-                x.new_zeros(n, *x.shape[1:]) if old is None else flat_rows(old, n, len(batch))
-            )
-
-        def merge(b: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
-            return b.index_copy(0, rows, x)
-
-        world = W.World(*map(merge, base, world))
-        obs = W.Observation(*map(merge, base_obs, obs))
-        extra = {k: merge(base_extra[k], x) for k, x in extra.items()}
-        return self._to_tensordict(world, obs, batch, extra)
+        return sample(k, self._generator, required, self.place_prob)
 
     # ----------------------------------------------------------------------------------------
     # conveniences
 
-    @classmethod
-    def maps(cls, tensordict: TensorDictBase) -> list[Map]:
+    @staticmethod
+    def maps(tensordict: TensorDictBase) -> list[Map]:
         """The current layout of each row of ``tensordict`` as :class:`Map`\\ s (inventory is
         not part of a map)."""
-        w = cls.world_from_tensordict(tensordict)
+        w = world_from_tensordict(tensordict)
         return layout_to_maps(w.grid, w.agent, w.facing)
 
     @staticmethod
@@ -403,16 +282,3 @@ class CraftEnv(EnvBase):
             for name in names:
                 mask[i, BASE_ATOMS.index(name)] = True
         return mask
-
-
-def flat_rows(x: torch.Tensor, n: int, batch_dims: int) -> torch.Tensor:
-    """Flatten the batch dims of ``x`` into one leading dim of size ``n``."""
-    if batch_dims == 1:
-        return x
-    return x.reshape((n, *x.shape[batch_dims:]))
-
-
-def _unrows(x: torch.Tensor, batch: torch.Size, batch_dims: int) -> torch.Tensor:
-    if batch_dims == 1:
-        return x
-    return x.reshape((*batch, *x.shape[1:]))

@@ -34,6 +34,7 @@ import numpy as np
 import torch
 
 from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.actions import action_ids
 from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.ltl.symbols import ACTIONS, BASE_ATOMS, FACINGS, ITEMS
 
@@ -183,7 +184,7 @@ def render_execution(map_: Map, actions: Sequence[int | str], cell: int = 24,
     """
     if not isinstance(map_, Map):
         raise TypeError(f"render_execution replays from a Map, got {type(map_).__name__}")
-    ids = W.action_ids(actions)
+    ids = action_ids(actions)
     world, _ = W.start(*maps_to_layout([map_]))
     frames = [render_rgb(world, cell=cell)]
     for a in ids:

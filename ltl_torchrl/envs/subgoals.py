@@ -130,14 +130,15 @@ class TransitionTable:
     ``weights[f, p]`` is the letter bit of proposition column ``p`` for formula ``f``. Every
     tensor grows by doubling; entries past the counts are unused.
 
-    With ``potentials``, ``subgoals[g, held] [int64]`` and ``targets[g, held, 6] [bool]`` hold
-    :func:`subgoal_distances` of each global state per held-item mask (``held``: bit ``i`` =
-    ``ITEMS[i]`` held; unreached pairs: :data:`UNREACHED_SUBGOALS` steps, no target).
+    After :meth:`enable_potentials` (``potentials``), ``subgoals[g, held] [int64]`` and
+    ``targets[g, held, 6] [bool]`` hold :func:`subgoal_distances` of each global state per
+    held-item mask (``held``: bit ``i`` = ``ITEMS[i]`` held; unreached pairs:
+    :data:`UNREACHED_SUBGOALS` steps, no target).
     """
 
-    def __init__(self, device: torch.device, potentials: bool = False):
+    def __init__(self, device: torch.device):
         self.device = device
-        self.potentials = potentials
+        self.potentials = False
         n_held = 1 << len(ITEMS)
         self.subgoals = torch.full((64, n_held), UNREACHED_SUBGOALS, dtype=torch.int64,
                                    device=device)
@@ -181,15 +182,30 @@ class TransitionTable:
             self.dead[g] = dfa.dead(local)
             self.size += width
             if self.potentials:
-                self.subgoals = grow_rows(self.subgoals, g + 1, UNREACHED_SUBGOALS)
-                self.targets = grow_rows(self.targets, g + 1, False)
-                hits = [self._subgoals[f].get((local, held), (UNREACHED_SUBGOALS, 0))
-                        for held in range(self.subgoals.shape[1])]
-                self.subgoals[g] = torch.tensor([d for d, _ in hits])
-                self.targets[g] = torch.tensor(
-                    [[bool(t >> k & 1) for k in range(len(BASE_ATOMS))] for _, t in hits]
-                )
+                self._fill_subgoals(g)
         return g
+
+    def enable_potentials(self) -> None:
+        """Keep the ``subgoals``/``targets`` rows of every state from now on, and fill them in
+        for the formulas and states met so far (the shaping potential reads them; without it
+        the abstract search is never run). Idempotent."""
+        if self.potentials:
+            return
+        self.potentials = True
+        self._subgoals = [subgoal_distances(dfa) for dfa in self._dfas]
+        for g in range(self.num_states):
+            self._fill_subgoals(g)
+
+    def _fill_subgoals(self, g: int) -> None:
+        f, local = self._local[g]
+        self.subgoals = grow_rows(self.subgoals, g + 1, UNREACHED_SUBGOALS)
+        self.targets = grow_rows(self.targets, g + 1, False)
+        hits = [self._subgoals[f].get((local, held), (UNREACHED_SUBGOALS, 0))
+                for held in range(self.subgoals.shape[1])]
+        self.subgoals[g] = torch.tensor([d for d, _ in hits])
+        self.targets[g] = torch.tensor(
+            [[bool(t >> k & 1) for k in range(len(BASE_ATOMS))] for _, t in hits]
+        )
 
     @property
     def num_states(self) -> int:

@@ -12,11 +12,20 @@ from tensordict import TensorDictBase
 from torchrl.data.tensor_specs import Unbounded
 
 from ltl_torchrl.envs import world as W
-from ltl_torchrl.envs.craft import CraftEnv, flat_rows
+from ltl_torchrl.envs.craft import CraftEnv
+from ltl_torchrl.envs.layout import sample
 from ltl_torchrl.envs.maps import Map
-from ltl_torchrl.envs.subgoals import TransitionTable, grow_rows, task_potential
+from ltl_torchrl.envs.subgoals import TransitionTable, grow_rows
+from ltl_torchrl.envs.tensordicts import (
+    flat_rows,
+    merge_rows,
+    set_not_done,
+    step_entries,
+    to_tensordict,
+    world_from_tensordict,
+)
 from ltl_torchrl.ltl import DFA, Formula, ground
-from ltl_torchrl.ltl.symbols import BASE_ATOMS, ITEMS, LANDMARKS
+from ltl_torchrl.ltl.symbols import BASE_ATOMS, LANDMARKS
 
 FormulaSampler = Callable[[random.Random], Formula]
 
@@ -35,6 +44,9 @@ class CraftTaskEnv(CraftEnv):
       bootstrapping); ``truncated`` is also set there when the task is still open at the
       horizon, to tell time-outs apart (the Gymnasium env reports these as truncated only);
     - reward 0 otherwise.
+
+    Potential-based reward shaping is a transform appended to the env:
+    :class:`~ltl_torchrl.envs.transforms.RewardShaping`.
 
     New maps always contain the objects the formula names; a row whose formula is already
     satisfied or already dead at step 0 is redrawn (a new map each attempt, a new formula every
@@ -55,22 +67,6 @@ class CraftTaskEnv(CraftEnv):
             attempt tries 8 maps). Default 20.
         formula_patience (int, optional): attempts before a drawn formula is redrawn too
             (default 2; a formula like ``G apple`` is dead at step 0 on every map).
-        shaping (float, optional): coefficient ``c`` of potential-based reward shaping (default
-            0: off). The reward becomes ``r + γ Φ(s') - Φ(s)`` with ``Φ(s') = 0`` at episode ends
-            (Ng et al. 1999: the optimal policies do not change; every episode's discounted
-            return moves by the constant ``-Φ(s_0)``) and ``Φ`` of :func:`task_potential`:
-            ``-c`` times the number of subgoal steps left in the task's automaton plus the
-            normalised distance to the nearest object of the next subgoal. The unshaped
-            reward is then also written as ``task_reward``.
-        shaping_gamma (float, optional): the ``γ`` of the shaping (the learner's discount;
-            default 0.9).
-        shaping_world (bool, optional): include the distance-to-object term of ``Φ`` (default
-            ``True``; ``False``: the automaton term only).
-        shaping_form (str, optional): ``"linear"`` (default): ``Φ = -c · task_potential``;
-            ``"value"``: ``Φ = c · γ ** (SUBGOAL_STEPS · task_potential)``, an estimate of the
-            optimal value ``γ ** (steps to go)``; a step along a shortest abstract path then
-            earns about 0 and every other step less (no reward for idling, unlike ``linear``,
-            whose ``(1 - γ) c · task_potential`` per idle step is paid back only at the end).
         max_formulas (int, optional): bound on the formula registry (default 8192; ``None``:
             unbounded). Each distinct formula keeps its DFA and table rows for the life of the
             env (ids must stay valid for data in flight), so once a sampler has produced
@@ -86,7 +82,7 @@ class CraftTaskEnv(CraftEnv):
       lives in the env object: ids are only meaningful for the env (process) that made them;
       envs built with the same ``formulas`` list (and no new formula) agree on them.
     - ``dfa_state`` ``[*B]`` int64 (observation and state): an opaque id of the (formula, DFA
-      state) pair, into the env's transition table.
+      state) pair, into the env's transition table (``env.table``).
 
     Resets: as CraftEnv's, plus ``reset(formulas=[...])`` (one per row, or one per reset row)
     and ``reset(td, set_state=True)`` honouring ``td["formula_id"]`` when present (ids from
@@ -126,10 +122,6 @@ class CraftTaskEnv(CraftEnv):
         max_redraws: int = 20,
         formula_patience: int = 2,
         max_formulas: int | None = 8192,
-        shaping: float = 0.0,
-        shaping_gamma: float = 0.9,
-        shaping_world: bool = True,
-        shaping_form: str = "linear",
         **kwargs,
     ):
         if isinstance(formulas, Formula):
@@ -147,14 +139,10 @@ class CraftTaskEnv(CraftEnv):
         self._ids: dict[Formula, int] = {}
         self._startable: list[bool] = []  # per formula id: see _can_start_undecided
         self._redraw_warned = False
-        self.shaping = float(shaping)
-        self.shaping_gamma = float(shaping_gamma)
-        self.shaping_world = bool(shaping_world)
-        if shaping_form not in ("linear", "value"):
-            raise ValueError(f"shaping_form must be 'linear' or 'value', got {shaping_form!r}")
-        self.shaping_form = shaping_form
         super().__init__(**kwargs)
-        self._table = TransitionTable(self._world_device, potentials=self.shaping != 0)
+        #: The transition table of every (formula, DFA state) met so far (``dfa_state`` indexes
+        #: it); :class:`~ltl_torchrl.envs.transforms.RewardShaping` reads its subgoal rows.
+        self.table = TransitionTable(self._world_device)
         self._required = torch.zeros(64, W.N_OBJECTS, dtype=torch.bool, device=self._world_device)
         for f in self._choices or ():
             self.register(f)
@@ -171,10 +159,6 @@ class CraftTaskEnv(CraftEnv):
             spec = Unbounded(shape=B, dtype=torch.int64, device=d)
             self.full_observation_spec[key] = spec
             self.state_spec[key] = spec.clone()
-        if self.shaping:
-            self.full_observation_spec["task_reward"] = Unbounded(
-                shape=(*B, 1), dtype=torch.float32, device=d
-            )
 
     def _set_seed(self, seed: int | None) -> None:
         super()._set_seed(seed)
@@ -191,7 +175,7 @@ class CraftTaskEnv(CraftEnv):
             task = ground(formula) if self.ground else formula
             self.formulas.append(formula)
             self.task_formulas.append(task)
-            self._table.add_formula(DFA(task))
+            self.table.add_formula(DFA(task))
             atoms = task.atoms()
             self._required = grow_rows(self._required, fid + 1, False)
             for k, a in enumerate(BASE_ATOMS):
@@ -215,7 +199,7 @@ class CraftTaskEnv(CraftEnv):
         props[:, W.N_ITEMS : W.N_OBJECTS] = landmarks
         props[:, W.N_OBJECTS :] = W.CLOSER_AT_START
         ids = torch.full((8,), fid, dtype=torch.int64, device=self._world_device)
-        t = self._table
+        t = self.table
         state = t.step(t.initial[ids], t.letters(ids, props))
         return bool((~(t.accepting[state] | t.dead[state])).any())
 
@@ -248,37 +232,19 @@ class CraftTaskEnv(CraftEnv):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         n, nb = tensordict.batch_size.numel(), tensordict.batch_dims
-        prev_world = self.world_from_tensordict(tensordict)
-        world, obs = W.step(prev_world, self._action_rows(tensordict))
+        world, obs = W.step(world_from_tensordict(tensordict), self._action_rows(tensordict))
         formula_id = flat_rows(tensordict.get("formula_id"), n, nb)
-        prev_state = flat_rows(tensordict.get("dfa_state"), n, nb)
-        state = self._table.step(prev_state, self._table.letters(formula_id, obs.propositions))
-        success, dead = self._table.accepting[state], self._table.dead[state]
+        state = flat_rows(tensordict.get("dfa_state"), n, nb)
+        state = self.table.step(state, self.table.letters(formula_id, obs.propositions))
+        success, dead = self.table.accepting[state], self.table.dead[state]
         timeout = world.steps >= self.horizon
         failure = ~success & (dead | timeout)
         reward = success.to(torch.float32) - failure.to(torch.float32)
         done = success | failure
-        entries = self._step_entries(reward, done, failure & ~dead)  # time-outs: task still open
+        entries = step_entries(reward, done, failure & ~dead)  # time-outs: task still open
         entries.update(formula_id=formula_id, dfa_state=state)
         entries.update(self._memory_entries(world, tensordict))
-        if self.shaping:
-            before = self.potential(prev_state, prev_world)
-            after = torch.where(done, 0.0, self.potential(state, world))
-            entries["task_reward"] = reward[:, None]
-            entries["reward"] = (reward + self.shaping_gamma * after - before)[:, None]
-        return self._to_tensordict(world, obs, tensordict.batch_size, entries)
-
-    def potential(self, dfa_state: torch.Tensor, world: W.World) -> torch.Tensor:
-        """The shaping potential ``Φ [n]`` float32 of rows in DFA states ``dfa_state [n]``
-        and worlds ``world`` (needs ``shaping != 0``; ``shaping_form`` in the class doc)."""
-        t = self._table
-        held = (world.inventory > 0).to(torch.int64) @ _HELD_BITS.to(world.inventory.device)
-        steps = t.subgoals[dfa_state, held]
-        targets = t.targets[dfa_state, held] if self.shaping_world else None
-        togo = task_potential(steps, targets, world.distance)
-        if self.shaping_form == "value":
-            return self.shaping * self.shaping_gamma ** (SUBGOAL_STEPS * togo)
-        return -self.shaping * togo
+        return to_tensordict(world, obs, tensordict.batch_size, self.device, entries)
 
     def _reset(
         self,
@@ -312,17 +278,15 @@ class CraftTaskEnv(CraftEnv):
             world, obs, formula_id, state = self._sample_starts(formula_id, draw)
 
         extra = {"formula_id": formula_id, "dfa_state": state, **self._memory_entries(world)}
-        if self.shaping:
-            extra["task_reward"] = torch.zeros(state.shape[0], 1, device=state.device)
-        out = self._merge_rows(tensordict, batch, rows, world, obs, extra)
-        return self._set_not_done(out)
+        out = merge_rows(tensordict, batch, rows, world, obs, self.device, extra)
+        return set_not_done(out)
 
     # ----------------------------------------------------------------------------------------
     # helpers
 
     def _start_states(self, formula_id: torch.Tensor, obs: W.Observation) -> torch.Tensor:
         """DFA states after reading step 0."""
-        t = self._table
+        t = self.table
         return t.step(t.initial[formula_id], t.letters(formula_id, obs.propositions))
 
     def _sample_starts(self, formula_id: torch.Tensor, draw_formulas: bool):
@@ -333,7 +297,7 @@ class CraftTaskEnv(CraftEnv):
         a new formula for those rows (when formulas are drawn). After ``max_redraws``
         attempts, the rows left keep a decided start (with a warning).
         """
-        t, c = self._table, self.CANDIDATES
+        t, c = self.table, self.CANDIDATES
         todo = torch.arange(formula_id.numel(), device=formula_id.device)  # rows to fill
         world = obs = state = None
         for attempt in range(self.max_redraws + 1):
@@ -342,7 +306,7 @@ class CraftTaskEnv(CraftEnv):
             if draw_formulas and attempt and attempt % self.formula_patience == 0:
                 ids = self._draw_ids(m)
             ids = ids.repeat_interleave(c)  # [m * c] candidates
-            w, o = W.sample(m * c, self._generator, self._required[ids], self.place_prob)
+            w, o = sample(m * c, self._generator, self._required[ids], self.place_prob)
             s = self._start_states(ids, o)
             good = ~(t.accepting[s] | t.dead[s]).view(m, c)
             pick = torch.arange(m, device=todo.device) * c + good.to(torch.uint8).argmax(1)
@@ -381,9 +345,3 @@ def _per_reset_row(values: Sequence, n: int, rows: torch.Tensor | None, what: st
     if len(values) != k:
         raise ValueError(f"got {len(values)} {what} for {k} reset rows of a batch of {n}")
     return list(values)
-
-
-_HELD_BITS = torch.tensor([1 << i for i in range(len(ITEMS))], dtype=torch.int64)
-#: Craft actions per unit of :func:`task_potential` in ``shaping_form="value"`` (a subgoal
-#: ~ width + height = 14 cells away counts as 14 actions).
-SUBGOAL_STEPS = float(W.ABSENT_DISTANCE)

@@ -15,6 +15,9 @@ The rules, one function each:
   cells around the robot (diagonals count).
 - :func:`eligible_cells` — map sampling: an empty cell with at most 2 occupied 4-neighbours.
 
+Map sampling is in :mod:`.layout`, the robot's memory of the cells it has seen in
+:mod:`.memory`, the action names and their checks in :mod:`.actions`.
+
 Cells are addressed by flat index ``row * SIZE + col``. Index ``CELLS`` (49) is an "off-map"
 sentinel cell whose content is :data:`OFF_MAP`, so bounds checks are table look-ups; an object
 kind that is not on the grid has position :data:`NOWHERE` (50). A map holds at most one object
@@ -22,8 +25,8 @@ of each kind (docs/spec.md §2), so "the nearest x" is "the x".
 
 Examples:
     >>> import torch
-    >>> from ltl_torchrl.envs import world
-    >>> w, obs = world.sample(3, torch.Generator().manual_seed(0))
+    >>> from ltl_torchrl.envs import layout, world
+    >>> w, obs = layout.sample(3, torch.Generator().manual_seed(0))
     >>> w, obs = world.step(w, torch.tensor([0, 1, 4]))  # down, up, use
     >>> obs.window.shape, obs.propositions.shape
     (torch.Size([3, 8, 5, 5]), torch.Size([3, 12]))
@@ -31,7 +34,6 @@ Examples:
 
 from __future__ import annotations
 
-import itertools
 from typing import NamedTuple
 
 import torch
@@ -88,16 +90,14 @@ class Observation(NamedTuple):
     propositions: Tensor  # [n, 12] bool, PROPOSITIONS order
 
 
-class _Tables(NamedTuple):
+class Tables(NamedTuple):
+    """Index tables of the map geometry (:func:`tables`), so that the rules are look-ups."""
+
     neighbour: Tensor  # [CELLS * 4] flat: cell one step from `cell` towards `facing`, or CELLS
     row_col: Tensor  # [CELLS, 2]
     distance: Tensor  # [CELLS * (CELLS + 2)] flat: Manhattan distance cell -> position
     adjacent: Tensor  # [CELLS * (CELLS + 2)] flat bool: position is one of the 8 around cell
     window: Tensor  # [CELLS, 25] the window's cells around each cell, CELLS where off-map
-    frame_window: Tensor  # [CELLS, 25] the same cells as padded-frame indices
-    frame_cells: Tensor  # [FRAME * FRAME] flat cell of each padded-frame cell, CELLS off-map
-    memory: Tensor  # [CELLS, MEMORY ** 2] padded-frame index of each memory cell around a cell,
-    #                 FRAME * FRAME outside the frame
     cell_ids: Tensor  # [CELLS] = 0..48
     facing_one_hot: Tensor  # [4, 4] float
     one: Tensor  # [1, 1, 1] float 1 (scatter with an expanded source beats a scalar value)
@@ -106,47 +106,42 @@ class _Tables(NamedTuple):
     item_one_hot: Tensor  # [N_CHANNELS, 3] int64, by content id: one-hot of the item, else 0
 
 
-_TABLES: dict[torch.device, _Tables] = {}
+_TABLES: dict[torch.device, Tables] = {}
 
 
-def _tables(device: torch.device) -> _Tables:
-    tables = _TABLES.get(device)
-    if tables is None:
+def flat_index(r: Tensor, c: Tensor) -> Tensor:
+    """Flat cell ``r * SIZE + c`` of (row, col) tensors; ``CELLS`` (off-map) outside the map."""
+    inside = (r >= 0) & (r < SIZE) & (c >= 0) & (c < SIZE)
+    return torch.where(inside, r * SIZE + c, CELLS)
+
+
+def window_offsets() -> Tensor:
+    """``[VIEW ** 2, 2]`` (drow, dcol) of the window's cells around the robot, row-major."""
+    span = range(-PAD, PAD + 1)
+    return torch.tensor([(dr, dc) for dr in span for dc in span])
+
+
+def tables(device: torch.device) -> Tables:
+    """The :class:`Tables` on ``device`` (built once per device, then cached)."""
+    cached = _TABLES.get(device)
+    if cached is None:
         rows = torch.arange(SIZE).repeat_interleave(SIZE)  # [CELLS]
         cols = torch.arange(SIZE).repeat(SIZE)
-
-        def flat(r: Tensor, c: Tensor) -> Tensor:
-            inside = (r >= 0) & (r < SIZE) & (c >= 0) & (c < SIZE)
-            return torch.where(inside, r * SIZE + c, CELLS)
-
         moves = torch.tensor(list(MOVES.values()))  # [4, 2]
         items = (torch.arange(N_CHANNELS) >= 1) & (torch.arange(N_CHANNELS) <= N_ITEMS)
-        span = range(-PAD, PAD + 1)
-        offsets = torch.tensor([(dr, dc) for dr in span for dc in span])  # [25, 2]
-        reach = range(-(SIZE - 1), SIZE)
-        ego = torch.tensor([(dr, dc) for dr in reach for dc in reach])  # [MEMORY ** 2, 2]
-        frame_r = torch.arange(FRAME).repeat_interleave(FRAME) - PAD  # map row of frame cells
-        frame_c = torch.arange(FRAME).repeat(FRAME) - PAD
-
-        def framed(r: Tensor, c: Tensor) -> Tensor:
-            inside = (r >= -PAD) & (r < SIZE + PAD) & (c >= -PAD) & (c < SIZE + PAD)
-            return torch.where(inside, (r + PAD) * FRAME + c + PAD, FRAME * FRAME)
-
+        offsets = window_offsets()  # [25, 2]
         dr = (rows[:, None] - rows).abs()  # [CELLS, CELLS]
         dc = (cols[:, None] - cols).abs()
         distance = torch.full((CELLS, CELLS + 2), ABSENT_DISTANCE)
         distance[:, :CELLS] = dr + dc
         adjacent = torch.zeros(CELLS, CELLS + 2, dtype=torch.bool)
         adjacent[:, :CELLS] = (torch.maximum(dr, dc) == 1)
-        tables = _Tables(
-            neighbour=flat(rows[:, None] + moves[:, 0], cols[:, None] + moves[:, 1]).view(-1),
+        cached = Tables(
+            neighbour=flat_index(rows[:, None] + moves[:, 0], cols[:, None] + moves[:, 1]).view(-1),
             row_col=torch.stack([rows, cols], 1),
             distance=distance.view(-1),
             adjacent=adjacent.view(-1),
-            window=flat(rows[:, None] + offsets[:, 0], cols[:, None] + offsets[:, 1]),
-            frame_window=framed(rows[:, None] + offsets[:, 0], cols[:, None] + offsets[:, 1]),
-            frame_cells=flat(frame_r, frame_c),
-            memory=framed(rows[:, None] + ego[:, 0], cols[:, None] + ego[:, 1]),
+            window=flat_index(rows[:, None] + offsets[:, 0], cols[:, None] + offsets[:, 1]),
             cell_ids=torch.arange(CELLS),
             facing_one_hot=torch.eye(len(FACINGS)),
             one=torch.ones(1, 1, 1),
@@ -154,10 +149,9 @@ def _tables(device: torch.device) -> _Tables:
             pickable=items,
             item_one_hot=torch.eye(N_CHANNELS, dtype=torch.int64)[:, 1 : N_ITEMS + 1],
         )
-        tables = _Tables(*(t.to(device) for t in tables))
-        _TABLES[device] = tables
-    return tables
-
+        cached = Tables(*(t.to(device) for t in cached))
+        _TABLES[device] = cached
+    return cached
 
 # --------------------------------------------------------------------------------------------
 # The rules, one function each.
@@ -171,7 +165,7 @@ def blocks(content: Tensor) -> Tensor:
 def pickable(content: Tensor) -> Tensor:
     """``use`` on a cell with this content picks it up: items (ids ``1..N_ITEMS``) only, never
     landmarks (a table look-up by id)."""
-    return _tables(content.device).pickable.index_select(0, content)
+    return tables(content.device).pickable.index_select(0, content)
 
 
 def object_distances(here: Tensor, positions: Tensor, inventory: Tensor) -> Tensor:
@@ -179,7 +173,7 @@ def object_distances(here: Tensor, positions: Tensor, inventory: Tensor) -> Tens
 
     A held item is at distance 0; a kind that is nowhere at ``ABSENT_DISTANCE``.
     """
-    distance = _lookup(_tables(here.device).distance, here, positions)
+    distance = _lookup(tables(here.device).distance, here, positions)
     distance[:, :N_ITEMS].masked_fill_(inventory > 0, 0)
     return distance
 
@@ -207,7 +201,7 @@ def closer_rule(
 
 def adjacent_landmarks(here: Tensor, positions: Tensor) -> Tensor:
     """Landmark atoms ``[n, 3]``: the landmark is in one of the 8 cells around the robot."""
-    return _lookup(_tables(here.device).adjacent, here, positions[:, N_ITEMS:])
+    return _lookup(tables(here.device).adjacent, here, positions[:, N_ITEMS:])
 
 
 def eligible_cells(occupied: Tensor, occupied_neighbours: Tensor) -> Tensor:
@@ -229,7 +223,7 @@ def _lookup(table: Tensor, here: Tensor, positions: Tensor) -> Tensor:
 def with_off_map(grid: Tensor) -> Tensor:
     """Flat grid ``[n, CELLS + 1]`` whose last cell is the off-map sentinel."""
     n = grid.shape[0]
-    off_map = _tables(grid.device).off_map.expand(n, 1)
+    off_map = tables(grid.device).off_map.expand(n, 1)
     return torch.cat([grid.reshape(n, CELLS), off_map], 1)
 
 
@@ -242,7 +236,7 @@ def object_positions(cells: Tensor) -> Tensor:
     """Flat cell of each kind ``[n, 6]`` (``NOWHERE`` if not on the grid), from at most one
     object per kind."""
     n = cells.shape[0]
-    t = _tables(cells.device)
+    t = tables(cells.device)
     positions = cells.new_full((n, N_CHANNELS), NOWHERE)
     positions.scatter_(1, cells[:, :CELLS], t.cell_ids.expand(n, CELLS))
     return positions[:, 1 : N_OBJECTS + 1]
@@ -250,51 +244,21 @@ def object_positions(cells: Tensor) -> Tensor:
 
 def faced_cell(here: Tensor, facing: Tensor) -> Tensor:
     """The flat cell the robot faces ``[n]`` (``CELLS`` when off the map)."""
-    return _tables(here.device).neighbour.index_select(0, here * len(FACINGS) + facing)
+    return tables(here.device).neighbour.index_select(0, here * len(FACINGS) + facing)
 
 
 def window_cells(agent: Tensor) -> Tensor:
     """Bool ``[n, CELLS]``: the cells inside the window of a robot at ``agent [n, 2]``."""
-    cells = _tables(agent.device).window.index_select(0, flat_cell(agent))  # [n, 25]
+    cells = tables(agent.device).window.index_select(0, flat_cell(agent))  # [n, 25]
     inside = torch.zeros(len(agent), CELLS + 1, dtype=torch.bool, device=agent.device)
     return inside.scatter_(1, cells, True)[:, :CELLS]
 
 
 def neighbour_counts(occupied: Tensor) -> Tensor:
     """``[n, CELLS]``: how many of each cell's 4-neighbours are ``occupied [n, CELLS]``."""
-    neighbours = _tables(occupied.device).neighbour.view(CELLS, len(FACINGS))
+    neighbours = tables(occupied.device).neighbour.view(CELLS, len(FACINGS))
     padded = torch.cat([occupied, torch.zeros_like(occupied[:, :1])], 1)  # off-map: empty
     return padded[:, neighbours].sum(-1)
-
-
-def see(agent: Tensor, seen: Tensor | None = None) -> Tensor:
-    """Bool ``[n, FRAME, FRAME]``: the padded-frame cells shown so far (``seen``, ``None`` at the
-    start) plus the window of a robot at ``agent [n, 2]``."""
-    n = len(agent)
-    t = _tables(agent.device)
-    if seen is None:
-        seen = torch.zeros(n, FRAME, FRAME, dtype=torch.bool, device=agent.device)
-    shown = t.frame_window.index_select(0, flat_cell(agent))
-    return seen.reshape(n, FRAME * FRAME).scatter(1, shown, True).view(n, FRAME, FRAME)
-
-
-def recall(grid: Tensor, agent: Tensor, seen: Tensor) -> Tensor:
-    """Float ``[n, 8, MEMORY, MEMORY]``: the robot's memory of the map, centred on it.
-
-    Every cell shown so far (:func:`see`) gets the window's one-hot channel of its content, cells
-    never seen are all zeros. The content is the current one: the grid only changes in the
-    faced cell, which is always in view, so this is also the content last seen.
-    """
-    n = len(agent)
-    t = _tables(agent.device)
-    unknown = N_CHANNELS  # an extra channel, dropped: unseen or outside the frame
-    frame = with_off_map(grid).gather(1, t.frame_cells.expand(n, -1))  # [n, FRAME ** 2]
-    frame = frame.masked_fill(~seen.reshape(n, FRAME * FRAME), unknown)
-    frame = torch.cat([frame, frame.new_full((n, 1), unknown)], 1)
-    ids = frame.gather(1, t.memory.index_select(0, flat_cell(agent)))  # [n, MEMORY ** 2]
-    memory = torch.zeros(n, N_CHANNELS + 1, MEMORY * MEMORY, device=agent.device)
-    memory.scatter_(1, ids[:, None, :], t.one.expand(n, 1, MEMORY * MEMORY))
-    return memory[:, :N_CHANNELS].view(n, N_CHANNELS, MEMORY, MEMORY)
 
 
 def observe(world: World) -> Observation:
@@ -304,7 +268,7 @@ def observe(world: World) -> Observation:
 
 
 def _observe(world: World, cells: Tensor, here: Tensor, positions: Tensor) -> Observation:
-    t = _tables(cells.device)
+    t = tables(cells.device)
     n = cells.shape[0]
     window_ids = cells.gather(1, t.window.index_select(0, here))  # [n, 25]
     window = torch.zeros(n, N_CHANNELS, VIEW * VIEW, device=cells.device)
@@ -320,34 +284,6 @@ def _observe(world: World, cells: Tensor, here: Tensor, positions: Tensor) -> Ob
 def _propositions(world: World, here: Tensor, positions: Tensor) -> Tensor:
     """``[n, 12]`` bool in PROPOSITIONS order: items held, landmarks adjacent, closer_*."""
     return torch.cat([world.inventory > 0, adjacent_landmarks(here, positions), world.closer], 1)
-
-
-def action_ids(actions) -> list[int]:
-    """Indices into ``ACTIONS`` of a sequence of actions given by name or index (a tensor too).
-
-    Raises:
-        ValueError: an unknown name or an index out of range (the message names it).
-    """
-    if isinstance(actions, Tensor):
-        actions = actions.tolist()
-    out = []
-    for a in actions:
-        i = ACTIONS.index(a) if isinstance(a, str) and a in ACTIONS else a
-        if isinstance(i, str) or not 0 <= int(i) < len(ACTIONS):
-            raise ValueError(f"unknown action {a!r}: use one of {ACTIONS} or its index")
-        out.append(int(i))
-    return out
-
-
-def pad_actions(sequences, length: int | None = None, device=None) -> Tensor:
-    """``int64 [N, length]`` action indices of ``N`` sequences (names or indices), zero-padded
-    (``length`` defaults to the longest sequence)."""
-    ids = [action_ids(seq) for seq in sequences]
-    out = torch.zeros(len(ids), max(map(len, ids), default=0) if length is None else length,
-                      dtype=torch.int64)
-    for i, seq in enumerate(ids):
-        out[i, : len(seq)] = torch.tensor(seq, dtype=torch.int64)
-    return out.to(device)
 
 
 def start(
@@ -406,7 +342,7 @@ def step_propositions(world: World, action: Tensor) -> tuple[World, Tensor]:
 def _advance(world: World, action: Tensor) -> tuple[World, Tensor, Tensor, Tensor]:
     """The rules of :func:`step`: the next worlds, their padded cells, robot cells and object
     positions."""
-    t = _tables(action.device)
+    t = tables(action.device)
     n = action.shape[0]
     is_move = action < USE
     facing = torch.where(is_move, action, world.facing)
@@ -436,92 +372,3 @@ def _advance(world: World, action: Tensor) -> tuple[World, Tensor, Tensor, Tenso
         steps=world.steps + 1,
     )
     return world, cells, here, positions
-
-
-# --------------------------------------------------------------------------------------------
-# Map sampling.
-
-
-_TRIES = 8  # candidate cells drawn at once per placement (rejection sampling)
-_PERMUTATIONS = torch.tensor(list(itertools.permutations(range(N_OBJECTS))))  # [720, 6]
-
-
-def sample_layout(
-    n: int,
-    generator: torch.Generator | None = None,
-    required: Tensor | None = None,
-    place_prob: float = PLACE_PROB,
-    device: torch.device | str | None = None,
-) -> tuple[Tensor, Tensor, Tensor]:
-    """Random ``(grid [n,7,7], agent [n,2], facing [n])`` following docs/spec.md §2.
-
-    Kinds with ``required[:, k]`` (bool ``[n, 6]``) are always placed, every other kind with
-    probability ``place_prob``; at most one of each kind. Kinds are placed one at a time, in a
-    uniformly random order per row, each on a uniformly drawn :func:`eligible_cells` cell (the
-    rule sees the objects already placed). The robot starts on a uniform empty cell, facing a
-    uniform direction. Randomness comes from ``generator`` only.
-
-    Uniform choice among the eligible cells is done by rejection: the first eligible one of
-    ``_TRIES`` uniform cells; the rare rows where none is eligible draw among the eligible cells
-    directly.
-    """
-    if generator is not None:
-        device = generator.device
-    device = torch.device("cpu") if device is None else torch.device(device)
-    kw = {"generator": generator, "device": device}
-    include = torch.rand(n, N_OBJECTS, **kw) < place_prob
-    if required is not None:
-        include |= required.to(device=device, dtype=torch.bool)
-    perm = torch.randint(len(_PERMUTATIONS), (n,), **kw)
-    order = _PERMUTATIONS.to(device).index_select(0, perm)  # [n, 6] placement order of kinds
-    include = include.gather(1, order)  # in placement order
-    object_id = order + 1
-    tries = torch.randint(CELLS, (n, N_OBJECTS + 1, _TRIES), **kw)  # last row: the robot
-    neighbours = _tables(device).neighbour.view(CELLS, len(FACINGS))
-    grid = torch.zeros(n, CELLS, dtype=torch.int64, device=device)
-    crowd = torch.zeros(n, CELLS + 1, dtype=torch.int64, device=device)  # occupied 4-neighbours
-    for slot in range(N_OBJECTS):
-        candidates = tries[:, slot]  # [n, T]
-        ok = eligible_cells(grid.gather(1, candidates) != EMPTY, crowd.gather(1, candidates))
-        cell, found = _first(candidates, ok)
-        if not found.all():
-            cell, found = _draw_masked(
-                cell, found, lambda rows: eligible_cells(grid[rows] != EMPTY, crowd[rows, :CELLS]),
-                generator,
-            )
-        place = include[:, slot : slot + 1] & found
-        grid.scatter_add_(1, cell, object_id[:, slot : slot + 1] * place)  # the cell was empty
-        crowd.scatter_add_(1, neighbours[cell[:, 0]], place.expand(n, len(FACINGS)).long())
-    candidates = tries[:, N_OBJECTS]
-    free, found = _first(candidates, grid.gather(1, candidates) == EMPTY)
-    if not found.all():
-        free, _ = _draw_masked(free, found, lambda rows: grid[rows] == EMPTY, generator)
-    agent = _tables(device).row_col.index_select(0, free[:, 0])
-    facing = torch.randint(len(FACINGS), (n,), **kw)
-    return grid.view(n, SIZE, SIZE), agent, facing
-
-
-def _first(candidates: Tensor, ok: Tensor) -> tuple[Tensor, Tensor]:
-    """The first ``ok`` candidate per row ``[n, 1]`` and whether there was one ``[n, 1]``."""
-    first = ok.to(torch.uint8).argmax(1, keepdim=True)
-    return candidates.gather(1, first), ok.gather(1, first)
-
-
-def _draw_masked(cell: Tensor, found: Tensor, allowed, generator) -> tuple[Tensor, Tensor]:
-    """Fill the rows without a cell by a uniform draw among ``allowed(rows)`` ``[m, CELLS]``."""
-    rows = (~found[:, 0]).nonzero().squeeze(-1)
-    mask = allowed(rows)
-    priority = torch.rand(mask.shape, generator=generator, device=mask.device)
-    lowest, pick = priority.masked_fill_(~mask, 2.0).min(1, keepdim=True)
-    return cell.index_copy(0, rows, pick), found.index_copy(0, rows, lowest < 2.0)
-
-
-def sample(
-    n: int,
-    generator: torch.Generator | None = None,
-    required: Tensor | None = None,
-    place_prob: float = PLACE_PROB,
-    device: torch.device | str | None = None,
-) -> tuple[World, Observation]:
-    """``n`` random step-0 worlds (:func:`sample_layout`) and their observation."""
-    return start(*sample_layout(n, generator, required, place_prob, device))

@@ -1,47 +1,7 @@
-"""``python -m ltl_torchrl.eval SUBCOMMAND ...``: evaluation entry points.
-
-Subcommands: ``planner`` and ``planner-curve`` (:mod:`ltl_torchrl.eval.planner`). A ``parser``
-subcommand plugs in the same way: a module with an ``add_arguments(parser)`` and a
-``main(args) -> int`` function, listed in ``SUBCOMMANDS``. Bad inputs print one ``error:``
-line and exit with status 2.
-"""
-
-from __future__ import annotations
-
-import argparse
-import importlib
-import os
+"""``python -m ltl_torchrl.eval``: the entry shim of :mod:`ltl_torchrl.cli.eval`."""
 import sys
 
-#: name -> (module, help[, add_arguments function name, main function name])
-SUBCOMMANDS = {
-    "planner": ("ltl_torchrl.eval.planner", "greedy success of a planner checkpoint"),
-    "planner-curve": ("ltl_torchrl.eval.planner", "learning curve PNG of a planner run",
-                      "add_curve_arguments", "curve_main"),
-    "parser": ("ltl_torchrl.eval.parser", "Exec / Plan / Seq / Exact of a parser or baseline"),
-}
-
-
-def main(argv: list[str] | None = None) -> int:
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    ap = argparse.ArgumentParser(prog="python -m ltl_torchrl.eval",
-                                 description=__doc__.split("\n")[0])
-    sub = ap.add_subparsers(dest="command", required=True, metavar="SUBCOMMAND")
-    mains = {}
-    for name, (module_name, help_text, *fns) in SUBCOMMANDS.items():
-        add_fn, main_fn = fns or ("add_arguments", "main")
-        module = importlib.import_module(module_name)
-        mains[name] = getattr(module, main_fn)
-        getattr(module, add_fn)(sub.add_parser(
-            name, help=help_text, description=module.__doc__,
-            formatter_class=argparse.RawDescriptionHelpFormatter))
-    args = ap.parse_args(argv)
-    try:
-        return mains[args.command](args)
-    except (ValueError, FileNotFoundError) as err:  # EvalError and other input errors
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-
+from ltl_torchrl.cli.eval import SUBCOMMANDS, main  # noqa: F401
 
 if __name__ == "__main__":
     sys.exit(main())

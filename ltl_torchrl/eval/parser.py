@@ -210,7 +210,8 @@ def run(args: argparse.Namespace) -> dict:
 
 
 def main(args: argparse.Namespace | Sequence[str] | None = None) -> int:
-    """Entry of ``python -m ltl_torchrl.eval parser`` (parsed ``args``) or of a test (argv)."""
+    """The ``parser`` subcommand of ``python -m ltl_torchrl.eval`` (:mod:`ltl_torchrl.cli.eval`:
+    parsed ``args``) or a test's argv; input errors are one ``error:`` line and return 2."""
     if not isinstance(args, argparse.Namespace):
         ap = argparse.ArgumentParser(prog="python -m ltl_torchrl.eval parser",
                                      description=__doc__.splitlines()[0])
@@ -222,7 +223,3 @@ def main(args: argparse.Namespace | Sequence[str] | None = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

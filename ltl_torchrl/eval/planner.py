@@ -38,7 +38,8 @@ from ltl_torchrl.data.belief import belief_rollout
 from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.eval.curves import plot_scalars, read_scalars
 from ltl_torchrl.ltl import LTLSyntaxError, construction, parse, syntactic_class
-from ltl_torchrl.models.planner import CompositionalPlanner, load_planner
+from ltl_torchrl.models.planner import CompositionalPlanner
+from ltl_torchrl.models.planner_checkpoint import load_planner
 from ltl_torchrl.models.planner_episodes import (
     GENERAL,
     EvalItem,

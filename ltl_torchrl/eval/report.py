@@ -1,17 +1,17 @@
-"""Stage ``report``: ``<run.root>/<run.name>/report.md`` from an ``eval`` run directory.
+"""The written results of the pipeline (``python -m ltl_torchrl.trainer``): :func:`write_eval`
+scores a parser checkpoint beside the Random baseline into ``eval.json`` and ``eval.md`` (its
+``eval`` section), then :func:`write_report` writes ``report.md`` beside them (its ``report``
+section), with:
 
-``python -m ltl_torchrl.trainer --config-name report [run.name=...] [parser_run=...]`` writes,
-beside ``eval.json``:
-
-- the results table (``eval.json``, as ``eval`` printed it);
+- the results table (``eval.json``, as the evaluation printed it);
 - ``parser_curve.png``: validation Exact / Exec and the training loss of the parser run
   against epochs, from its CSV scalars (``<parser_run>/csv/<name>/scalars``, read with
   :func:`ltl_torchrl.eval.curves.read_scalars`);
 - ``track_<k>.png`` for ``tracks`` test commands (distinct classes first), like the paper's
   Figure 2: the demo map (:func:`~ltl_torchrl.envs.render.render_rgb`) with the robot's path
   over the cell centres. The path is the planner's greedy episode under the *predicted*
-  formula (``planner_api.rollout``, actions replayed with the world rules) when ``eval`` had
-  a planner, else the demonstration (and the caption says so).
+  formula (``planner_api.rollout``, actions replayed with the world rules) when the evaluation
+  had a planner, else the demonstration (and the caption says so).
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ from __future__ import annotations
 import json
 import textwrap
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
@@ -29,27 +28,54 @@ from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.envs.render import render_rgb
 from ltl_torchrl.eval.curves import plot_scalars, pyplot
+from ltl_torchrl.eval.metrics import format_table
+from ltl_torchrl.eval.parser import evaluate
 from ltl_torchrl.ltl import ACTIONS, accepts, ground, parse
-from ltl_torchrl.runtime import repo_path, require_file, run_dir, setup
+from ltl_torchrl.runtime import require_file
 
 CELL = 32  # render_rgb pixels per cell
 
 
-@dataclass
-class RunConfig:
-    root: str = "runs"
-    name: str = "eval"  # the eval run directory: reads eval.json, writes report.md + PNGs
+def write_eval(out: str | Path, checkpoint: str | Path, split: str | Path,
+               planner: str | Path | None = None, *, decode: str = "beam", beam: int = 10,
+               random: bool = True, classes: bool = True, seed: int = 0) -> dict:
+    """Score the parser ``checkpoint`` on ``split`` (:func:`~ltl_torchrl.eval.parser.evaluate`,
+    as ``python -m ltl_torchrl.eval parser`` does) beside the Random baseline (``random``), and
+    write ``<out>/eval.json`` (the reports, predictions included) and ``eval.md``
+    (:func:`~ltl_torchrl.eval.metrics.format_table`, per class too with ``classes``). Plan
+    needs a planner: ``planner`` is used when the file exists, otherwise Plan is skipped and
+    the note says so. Returns ``{"reports": {row: report}, "table", "note", ...}``."""
+    from ltl_torchrl.models import load_parser, load_planner
 
-
-@dataclass
-class Config:
-    """The ``report`` stage (``configs/report.yaml``); relative paths are from the repo root."""
-
-    parser_run: str = "runs/parser-supervised"  # learning curve from its csv/ scalars
-    tracks: int = 3  # execution tracks (Figure 2)
-    seed: int = 0
-    threads: int = 1
-    run: RunConfig = field(default_factory=RunConfig)
+    out, checkpoint, split = Path(out), Path(checkpoint), Path(split)
+    commands = load_commands(split, require_formula=True)
+    parser = load_parser(checkpoint)
+    planner_file = Path(planner) if planner else None
+    if planner_file is not None and planner_file.is_file():
+        planner, note = load_planner(planner_file), f"Plan with the planner {planner_file}."
+    else:
+        planner = None
+        note = (f"Plan skipped: no planner checkpoint at {planner_file} "
+                "(train one with `python -m ltl_torchrl.trainer --config-name planner`).")
+    reports = {"parser": evaluate(commands, parser=parser, planner=planner, decode=decode,
+                                  beam=beam, seed=seed)}
+    if random:
+        reports["random"] = evaluate(commands, planner=planner, seed=seed,
+                                     max_len=parser.config.max_len)
+    rows = {r["model"]: r for r in reports.values()}
+    table = format_table(rows)  # overall rows (the summary)
+    table_classes = format_table(rows, classes=True) if classes else table
+    result = {"checkpoint": str(checkpoint), "split": str(split),
+              "planner": str(planner_file) if planner is not None else None, "note": note,
+              "n_commands": len(commands), "reports": reports, "table": table,
+              "table_classes": table_classes}
+    (out / "eval.json").write_text(json.dumps(result, indent=2, sort_keys=True))
+    (out / "eval.md").write_text(
+        f"# Evaluation: {checkpoint.name} on {split}\n\n{table_classes}\n\n"
+        f"{len(commands)} commands; metrics in percent; {note}\n")
+    print(table_classes)
+    print(f"[eval] {note} Wrote {out / 'eval.json'} and {out / 'eval.md'}")
+    return result
 
 
 def plot_parser_curve(run: Path, out: Path) -> Path | None:
@@ -148,24 +174,25 @@ def tracks(result: dict, out: Path, k: int) -> tuple[list[tuple[Path, str]], str
     return panels, note
 
 
-def run(cfg: Config) -> dict:
-    """Write ``report.md`` and its PNGs; returns their paths."""
-    out = run_dir(repo_path(cfg.run.root), cfg.run.name)
-    result = json.loads(require_file(out / "eval.json", "eval result (run the eval stage)")
+def write_report(out: str | Path, parser_run: str | Path, k: int = 3) -> dict:
+    """Write ``<out>/report.md`` and its PNGs from ``<out>/eval.json`` (the evaluation's
+    result), the learning curve from the run directory ``parser_run`` and ``k`` execution
+    tracks; returns their paths. A missing ``eval.json`` is a ConfigError."""
+    out, parser_run = Path(out), Path(parser_run)
+    result = json.loads(require_file(out / "eval.json", "eval result (run the evaluation)")
                         .read_text())
-    setup(cfg.seed, cfg.threads)
     lines = ["# Report", "",
              f"Parser `{result['checkpoint']}` on `{result['split']}` "
              f"({result['n_commands']} commands; percent).", "",
              result.get("table_classes", result["table"]), "",
              result["note"], ""]
-    curve = plot_parser_curve(repo_path(cfg.parser_run), out / "parser_curve.png")
+    curve = plot_parser_curve(parser_run, out / "parser_curve.png")
     lines += ["## Parser learning curve", ""]
     lines += ([f"![parser learning curve]({curve.name})", "",
-               f"From the CSV scalars of `{repo_path(cfg.parser_run)}`.", ""] if curve else
-              [f"No CSV scalars under `{repo_path(cfg.parser_run)}/csv` (the checkpoint was "
+               f"From the CSV scalars of `{parser_run}`.", ""] if curve else
+              [f"No CSV scalars under `{parser_run}/csv` (the checkpoint was "
                "reused without its run directory): no curve.", ""])
-    panels, note = tracks(result, out, cfg.tracks)
+    panels, note = tracks(result, out, k)
     lines += ["## Execution tracks (cf. the paper's Figure 2)", "", note, ""]
     for png, caption in panels:
         lines += [f"![{png.stem}]({png.name})", "", caption, ""]

@@ -4,17 +4,16 @@ from ltl_torchrl.models.decoder import AttnDecoder
 from ltl_torchrl.models.encoder import Encoded, Encoder
 from ltl_torchrl.models.parser import Parser, ParserConfig, load_parser
 from ltl_torchrl.models.parser_actor import FormulaDistribution, make_parser_actor
-from ltl_torchrl.models.planner import (
+from ltl_torchrl.models.planner import CompositionalPlanner
+from ltl_torchrl.models.planner_api import as_planner_net, planner_formulas, rollout, score
+from ltl_torchrl.models.planner_arch import (
     EMBED_KEY,
     HIDDEN_KEY,
     OUT_KEY,
-    CompositionalPlanner,
     PlannerConfig,
     flatten_observation,
-    load_planner,
-    save_planner,
 )
-from ltl_torchrl.models.planner_api import as_planner_net, planner_formulas, rollout, score
+from ltl_torchrl.models.planner_checkpoint import load_planner, save_planner
 from ltl_torchrl.models.planner_modules import (
     PlannerActorCritic,
     PlannerTrunk,

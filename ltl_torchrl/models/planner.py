@@ -34,101 +34,30 @@ over ``T`` from the state stored at ``t = 0``, resetting where ``is_init``; used
 Select with :class:`torchrl.modules.set_recurrent_mode` or ``default_recurrent_mode``.
 
 The TorchRL modules around this network (trunk, primer, actor-critic) are in
-:mod:`ltl_torchrl.models.planner_modules`.
+:mod:`ltl_torchrl.models.planner_modules`, its architecture record and tensordict keys in
+:mod:`ltl_torchrl.models.planner_arch`, its files in :mod:`ltl_torchrl.models.planner_checkpoint`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from ltl_torchrl.envs import world as W
-from ltl_torchrl.envs.formula_tensors import ARITY, NODE_VOCAB
+from ltl_torchrl.envs.formula_tensors import ARITY
+from ltl_torchrl.models.planner_arch import (
+    MEMORY_DIM,
+    TREE_FIELDS,
+    PlannerConfig,
+    check_architecture,
+)
 from ltl_torchrl.models.planner_schedule import PerType, Schedule, cat_rows
-from ltl_torchrl.runtime import save_checkpoint, verify_checksum
 
-__all__ = [
-    "EMBED_KEY",
-    "HIDDEN_KEY",
-    "MEMORY_DIM",
-    "MEMORY_KEY",
-    "OBS_DIM",
-    "OBS_KEYS",
-    "OUT_KEY",
-    "CompositionalPlanner",
-    "PlannerConfig",
-    "flatten_observation",
-    "load_planner",
-    "save_planner",
-]
-
-OBS_KEYS = ("window", "inventory", "facing")
-OBS_DIM = W.N_CHANNELS * W.VIEW ** 2 + W.N_ITEMS + len(W.MOVES)  # 207: window, inventory, facing
-MEMORY_KEY = "memory"
-MEMORY_DIM = W.N_CHANNELS * W.MEMORY * W.MEMORY  # 1352: CraftEnv(memory=True)'s memory
-HIDDEN_KEY = "planner_hidden"
-OUT_KEY = "planner_out"
-EMBED_KEY = "planner_embedding"
-TREE_FIELDS = ("op", "children", "parent", "height", "num_nodes")
-
-
-def flatten_observation(window: Tensor, inventory: Tensor, facing: Tensor,
-                        memory: Tensor | None = None) -> Tensor:
-    """``[*, 8, 5, 5] + [*, 3] + [*, 4] -> [*, 207]`` float (the planner's observation), then
-    the ``memory [*, 8, 13, 13]`` if given (``[*, 207 + 1352]``)."""
-    parts = [window.flatten(-3).float(), inventory.float(), facing.float()]
-    if memory is not None:
-        parts.append(memory.flatten(-3).float())
-    return torch.cat(parts, dim=-1)
-
-
-@dataclasses.dataclass(frozen=True)
-class PlannerConfig:
-    """Architecture of the planner; stored with its weights (:func:`save_planner`).
-
-    ``detach_state`` cuts gradients through the recurrent state between steps (the released
-    code detaches the GRU hidden state); off by default: full back-propagation through time.
-    ``memory_hidden > 0`` adds an input beyond the paper (docs/spec.md §2.6): the memory of the
-    cells seen so far (``CraftEnv(memory=True)``), encoded once per row by a shared
-    ``Linear(1352, memory_hidden)`` and ReLU and read by every module beside the observation; 0
-    (default): the input of docs/spec.md §4.1.
-    """
-
-    obs_dim: int = OBS_DIM
-    memory_hidden: int = 0
-    obs_hidden: int = 64
-    rnn_hidden: int = 64
-    out_state: int = 32
-    num_actions: int = 5
-    node_vocab: tuple[str, ...] = NODE_VOCAB
-    detach_state: bool = False
-
-    def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        d["node_vocab"] = list(self.node_vocab)
-        return d
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> PlannerConfig:
-        unknown = set(d) - {f.name for f in dataclasses.fields(cls)}
-        if unknown:
-            raise ValueError(f"unknown planner_config fields {sorted(unknown)}")
-        d = dict(d)
-        if "node_vocab" in d:
-            d["node_vocab"] = tuple(d["node_vocab"])
-        return cls(**d)
-
-    def architecture(self) -> dict[str, Any]:
-        """The fields that decide parameter shapes and meaning (all but ``detach_state``)."""
-        d = self.to_dict()
-        d.pop("detach_state")
-        return d
+__all__ = ["CompositionalPlanner"]
 
 
 class CompositionalPlanner(nn.Module):
@@ -222,7 +151,7 @@ class CompositionalPlanner(nn.Module):
 
     def set_extra_state(self, state: Any) -> None:
         if isinstance(state, Mapping) and "planner_config" in state:
-            _check_config(PlannerConfig.from_dict(state["planner_config"]), self.config)
+            check_architecture(PlannerConfig.from_dict(state["planner_config"]), self.config)
 
     def load_state_dict(self, state_dict: Mapping[str, Any], strict: bool = True,
                         assign: bool = False):
@@ -234,7 +163,7 @@ class CompositionalPlanner(nn.Module):
         """
         extra = state_dict.get("_extra_state")
         if isinstance(extra, Mapping) and "planner_config" in extra:
-            _check_config(PlannerConfig.from_dict(extra["planner_config"]), self.config)
+            check_architecture(PlannerConfig.from_dict(extra["planner_config"]), self.config)
         own = self.state_dict()
         bad = [
             f"{name}: stored {tuple(v.shape)}, planner has {tuple(own[name].shape)}"
@@ -437,46 +366,3 @@ class CompositionalPlanner(nn.Module):
         emb, hidden, out = self.step(obs, sched, hidden, out, is_init)
         logits, value = self.heads(emb)
         return logits, value, hidden, out
-
-
-def _check_config(stored: PlannerConfig, own: PlannerConfig) -> None:
-    a, b = stored.architecture(), own.architecture()
-    diff = {k: (a[k], b[k]) for k in a if a[k] != b[k]}
-    if diff:
-        detail = ", ".join(f"{k}: stored {x!r} vs planner {y!r}" for k, (x, y) in diff.items())
-        raise ValueError(f"planner weights are from another architecture ({detail})")
-
-
-# ---------------------------------------------------------------------- checkpoints
-def save_planner(net: CompositionalPlanner, path: str | Path, **extra: Any) -> None:
-    """Write ``{"planner_config", "state_dict", **extra}`` to ``path`` (``save_checkpoint``:
-    atomic, with a checksum)."""
-    save_checkpoint(path, {"planner_config": net.config.to_dict(), "state_dict": net.state_dict(),
-                           **extra})
-
-
-def load_planner(path: str | Path, map_location: torch.device | str | None = "cpu",
-                 expected: PlannerConfig | Mapping[str, Any] | None = None
-                 ) -> CompositionalPlanner:
-    """Rebuild a planner from :func:`save_planner`'s file.
-
-    Args:
-        expected: if given, the architecture the caller needs; a different stored one raises.
-
-    Raises:
-        ValueError: the file has no ``planner_config`` or its architecture differs from
-            ``expected``.
-        CheckpointError: the file's contents differ from its stored checksum (corrupted).
-    """
-    ckpt = verify_checksum(torch.load(path, map_location=map_location, weights_only=True), path)
-    if not isinstance(ckpt, Mapping) or "planner_config" not in ckpt:
-        raise ValueError(f"{path} is not a planner checkpoint (no 'planner_config' entry)")
-    config = PlannerConfig.from_dict(ckpt["planner_config"])
-    if expected is not None:
-        if not isinstance(expected, PlannerConfig):
-            expected = PlannerConfig.from_dict(expected)
-        _check_config(config, expected)
-    net = CompositionalPlanner(config, device=map_location)
-    net.load_state_dict(ckpt["state_dict"])
-    return net
-

@@ -1,7 +1,9 @@
 """What the rest of the system asks of the planner: score demonstrations, execute formulas.
 
-Both functions take many (formula, map) pairs at once and run them as one batch (padded over
-time), stepping the Craft world with :mod:`ltl_torchrl.envs.world`.
+Both functions take many (formula, map) pairs at once and run them as one batch: ``score``
+replays demonstrations in the Craft world (:mod:`ltl_torchrl.envs.world`, padded over time),
+``rollout`` executes the planner in :class:`~ltl_torchrl.envs.CraftTaskEnv` through TorchRL's
+``env.rollout``.
 
 Formulas. The planner reads *grounded* formulas (docs/spec.md §1.6: every base atom ``p``
 replaced by ``(closer_p U p)``). Both functions ground their input themselves: with
@@ -25,21 +27,21 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
 from torch import Tensor, nn
+from torchrl.envs import Transform, TransformedEnv
 
 from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.actions import pad_actions
 from ltl_torchrl.envs.formula_tensors import FORMULA_KEY, tree_tensors
 from ltl_torchrl.envs.maps import Map, maps_to_layout
+from ltl_torchrl.envs.memory import recall, see
 from ltl_torchrl.envs.task import CraftTaskEnv
-from ltl_torchrl.ltl import DFA, Formula, ground, parse
+from ltl_torchrl.ltl import Formula, ground, parse
 from ltl_torchrl.ltl.symbols import CLOSER, PROPOSITIONS
-from ltl_torchrl.models.planner import (
-    MEMORY_KEY,
-    OBS_KEYS,
-    TREE_FIELDS,
-    CompositionalPlanner,
-    flatten_observation,
-)
+from ltl_torchrl.models.planner import CompositionalPlanner
+from ltl_torchrl.models.planner_arch import MEMORY_KEY, OBS_KEYS, TREE_FIELDS, flatten_observation
 
 __all__ = ["as_planner_net", "planner_formulas", "replay_observations", "rollout", "score",
            "teacher_forced"]
@@ -87,14 +89,14 @@ def replay_observations(grid: Tensor, agent: Tensor, facing: Tensor, actions: Te
     in the world from the layouts ``(grid [N, 7, 7], agent [N, 2], facing [N])``; with
     ``memory``, each followed by the memory of the cells seen so far (as ``CraftEnv``'s)."""
     world, obs = W.start(grid, agent, facing)
-    seen = W.see(world.agent) if memory else None
+    seen = see(world.agent) if memory else None
     seq = []
     for t in range(actions.shape[1]):
-        recalled = W.recall(world.grid, world.agent, seen) if memory else None
+        recalled = recall(world.grid, world.agent, seen) if memory else None
         seq.append(flatten_observation(obs.window, obs.inventory, obs.facing, recalled))
         if t + 1 < actions.shape[1]:
             world, obs = W.step(world, actions[:, t])
-            seen = W.see(world.agent, seen) if memory else None
+            seen = see(world.agent, seen) if memory else None
     return torch.stack(seq, 1)
 
 
@@ -136,13 +138,65 @@ def score(planner: nn.Module, formulas: Sequence[Formula | str],
     if n == 0 or t_len == 0:
         return [torch.zeros(k, device=net.device) for k in lengths]
     dev = net.device
-    padded = W.pad_actions(actions, device=dev)  # steps past a demo's end take action 0; ignored
+    padded = pad_actions(actions, device=dev)  # steps past a demo's end take action 0; ignored
     obs = replay_observations(*_layout(maps, dev), padded, memory=net.uses_memory)
     tree = _trees(net, planner_formulas(formulas, grounded), max_nodes)
     with torch.set_grad_enabled(grad):
         logp = torch.log_softmax(net.actor(teacher_forced(net, obs, tree)), -1)
         logp = logp.gather(-1, padded.unsqueeze(-1))[..., 0]
     return [logp[i, :k] for i, k in enumerate(lengths)]
+
+
+class _EpisodePolicy(TensorDictModuleBase):
+    """The planner's policy over the ``N`` rows of one :func:`rollout`, for ``env.rollout``.
+
+    The tree schedule is built once (a rollout's formulas do not change) and the recurrent
+    state ``[N, M, G + S]`` is kept here, not stored by the rollout at every step. All ``N``
+    rows are stepped at every call: those finished (zeroed by partial steps) or left out
+    (``rows``: the rows the rollout runs) change nothing for the others, and every number and
+    sample is that of the whole batch, whichever rows still run.
+    """
+
+    def __init__(self, net: CompositionalPlanner, tree: Mapping[str, Tensor], greedy: bool,
+                 generator: torch.Generator | None, rows: Tensor | None = None):
+        super().__init__()
+        self.net = net
+        self.sched = net.schedule(*(tree[k] for k in TREE_FIELDS))
+        self.greedy = greedy
+        self.generator = generator
+        self.rows = rows
+        self.hidden = self.out = None
+        self.in_keys = [*OBS_KEYS, *([MEMORY_KEY] if net.uses_memory else [])]
+        self.out_keys = ["action", "action_log_prob"]
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        obs = flatten_observation(*(td.get(k) for k in self.in_keys))
+        if self.rows is not None:
+            obs = obs.new_zeros(self.sched.shape[0], obs.shape[-1]).index_copy_(0, self.rows, obs)
+        emb, self.hidden, self.out = self.net.step(obs, self.sched, self.hidden, self.out)
+        logp = torch.log_softmax(self.net.actor(emb), -1)  # [N, A]
+        if self.greedy:
+            a = logp.argmax(-1)
+        else:
+            a = torch.multinomial(logp.exp(), 1, generator=self.generator).squeeze(-1)
+        logp = logp.gather(-1, a.unsqueeze(-1)).squeeze(-1)
+        if self.rows is not None:
+            a, logp = a[self.rows], logp[self.rows]
+        td.set("action", a)
+        td.set("action_log_prob", logp)
+        return td
+
+
+class _Records(Transform):
+    """Keeps in a rollout's records only what :func:`rollout` reads: the env's observations
+    (the memory among them) would otherwise be copied and stacked at every step."""
+
+    KEYS = ("action", "action_log_prob", ("next", "propositions"), ("next", "reward"),
+            ("next", "world", "steps"))
+
+    def _post_step_mdp_hooks(self, tensordict: TensorDictBase, tensordict_: TensorDictBase
+                             ) -> tuple[TensorDictBase, TensorDictBase]:
+        return tensordict.select(*self.KEYS), tensordict_
 
 
 def rollout(planner: nn.Module, formulas: Sequence[Formula | str],
@@ -155,8 +209,10 @@ def rollout(planner: nn.Module, formulas: Sequence[Formula | str],
     An episode succeeds at the first step at which the trace so far (propositions at steps
     ``0..t``, the start included) satisfies the grounded formula; it fails when progression
     proves the formula unsatisfiable, or after ``horizon`` actions. Steps and verdicts come from
-    :class:`~ltl_torchrl.envs.CraftTaskEnv` (reward ``+1`` = success); an episode decided at
-    step 0 (already satisfied, or already dead) takes no action.
+    :class:`~ltl_torchrl.envs.CraftTaskEnv` (reward ``+1`` = success), driven by its
+    ``rollout`` (partial steps: a finished episode is not stepped again, the rollout stops when
+    all are); an episode decided at step 0 (already satisfied, or already dead: the env's
+    verdict on its reset) takes no action and is left out of the rollout.
 
     Args:
         greedy: take the most likely action (else sample, with ``generator`` if given; it must
@@ -175,56 +231,44 @@ def rollout(planner: nn.Module, formulas: Sequence[Formula | str],
         raise ValueError(f"got {len(formulas)} formulas and {len(maps)} maps")
     dev = net.device
     forms = planner_formulas(formulas, grounded)
+    maps = [m if isinstance(m, Map) else Map.from_json(m) for m in maps]
     n = len(forms)
-    env = CraftTaskEnv(ground=False, horizon=horizon, device=dev, seed=0, memory=net.uses_memory)
-    td = env.reset(maps=[m if isinstance(m, Map) else Map.from_json(m) for m in maps],
-                   formulas=forms)
-    # the env decides at step 1 at the earliest; step 0 is read here, from the same DFAs
-    success = torch.zeros(n, dtype=torch.bool, device=dev)
-    active = torch.ones(n, dtype=torch.bool, device=dev)
-    for i, (f, p) in enumerate(zip(forms, td["propositions"].tolist(), strict=True)):
-        dfa = DFA(f)
-        state = dfa.step(dfa.initial, dfa.letter_from_vector(p))
-        success[i] = dfa.accepting(state)
-        active[i] = not (dfa.accepting(state) or dfa.dead(state))
+    env = TransformedEnv(CraftTaskEnv(ground=False, horizon=horizon, device=dev, seed=0,
+                                      memory=net.uses_memory), _Records())
+    start = env.reset(maps=maps, formulas=forms)
+    state = start["dfa_state"]
+    table = env.base_env.table
+    success = table.accepting[state].clone()
+    active = ~(success | table.dead[state])
     lengths = torch.zeros(n, dtype=torch.int64, device=dev)
-    props, acts, logps = [td["propositions"]], [], []
-    tree = _trees(net, forms, max_nodes)
-    sched = net.schedule(*(tree[k] for k in TREE_FIELDS))
-    hidden = out = None
-    with torch.no_grad():
-        for _ in range(horizon):
-            if not bool(active.any()):
-                break
-            obs = flatten_observation(*(td[k] for k in OBS_KEYS),
-                                      td[MEMORY_KEY] if net.uses_memory else None)
-            emb, hidden, out = net.step(obs, sched, hidden, out)
-            logp = torch.log_softmax(net.actor(emb), -1)  # [N, A]
-            if greedy:
-                a = logp.argmax(-1)
-            else:
-                a = torch.multinomial(logp.exp(), 1, generator=generator).squeeze(-1)
-            td["action"] = a
-            nxt = env.step(td)["next"]
-            acts.append(a)
-            logps.append(logp.gather(-1, a.unsqueeze(-1)).squeeze(-1))
-            props.append(nxt["propositions"])
-            lengths += active
-            success |= active & (nxt["reward"].reshape(n) > 0)
-            active &= ~nxt["done"].reshape(n)
-            td = nxt
-    props_all = torch.stack(props, 1).tolist()  # [N, T + 1, 12]
-    acts_all = torch.stack(acts, 1) if acts else torch.zeros(n, 0, dtype=torch.int64, device=dev)
-    logp_all = torch.stack(logps, 1) if logps else torch.zeros(n, 0, device=dev)
+    acts = torch.zeros(n, 0, dtype=torch.int64, device=dev)
+    logps = torch.zeros(n, 0, device=dev)
+    props = start["propositions"].unsqueeze(1)  # [N, T + 1, 12]
+    if bool(active.any()):
+        rows = active.nonzero().squeeze(-1)
+        policy = _EpisodePolicy(net, _trees(net, forms, max_nodes), greedy, generator,
+                                None if bool(active.all()) else rows)
+        with torch.no_grad():
+            steps = env.rollout(horizon, policy, auto_reset=False, tensordict=start[rows],
+                                break_when_any_done=False, break_when_all_done=True)
+        t_len = steps.shape[1]
+        acts, logps = acts.new_zeros(n, t_len), logps.new_zeros(n, t_len)
+        acts[rows], logps[rows] = steps["action"], steps["action_log_prob"]
+        props = props.repeat(1, t_len + 1, 1)
+        props[rows, 1:] = steps["next", "propositions"]
+        last = steps[:, -1]  # a finished row's records repeat its last step
+        lengths[rows] = last["next", "world", "steps"]
+        success[rows] = last["next", "reward"][:, 0] > 0
+    props_all = props.tolist()  # [N, T + 1, 12]
     lengths_l = lengths.tolist()
     return {
-        "actions": [acts_all[i, :k].tolist() for i, k in enumerate(lengths_l)],
+        "actions": [acts[i, :k].tolist() for i, k in enumerate(lengths_l)],
         "traces": [
             [frozenset(p for p, v in zip(PROPOSITIONS, row, strict=True) if v)
              for row in props_all[i][: k + 1]]
             for i, k in enumerate(lengths_l)
         ],
         "success": success.cpu(),
-        "log_probs": [logp_all[i, :k] for i, k in enumerate(lengths_l)],
+        "log_probs": [logps[i, :k] for i, k in enumerate(lengths_l)],
         "formulas": forms,
     }

@@ -1,6 +1,6 @@
 """Evaluation episodes of a planner: the items (formula, set name, map, demonstration), the
-feasible maps they are drawn on, greedy or sampled runs (:func:`~.planner_api.rollout` in
-batches) and the success table.
+feasible maps they are drawn on, greedy or sampled runs (:func:`~.planner_api.rollout`, the
+task env's ``env.rollout``, in batches) and the success table.
 
 What the evaluation CLI (:mod:`ltl_torchrl.eval.planner`) and the training loop's held-out
 evaluation (:mod:`ltl_torchrl.trainer.planner`, through ``trainer.planner_utils``, which
@@ -22,10 +22,12 @@ import torch
 from ltl_torchrl.data.belief import named_kinds
 from ltl_torchrl.data.oracle import solve_batch
 from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.layout import sample_layout
 from ltl_torchrl.envs.maps import Map, layout_to_maps
 from ltl_torchrl.ltl import CLASSES, CONSTRUCTIONS, Formula, ground
-from ltl_torchrl.models.planner import CompositionalPlanner, PlannerConfig
+from ltl_torchrl.models.planner import CompositionalPlanner
 from ltl_torchrl.models.planner_api import rollout
+from ltl_torchrl.models.planner_arch import PlannerConfig
 
 __all__ = [
     "EVAL_SETS",
@@ -78,7 +80,7 @@ def draw_feasible_maps(
     grounded = [ground(f) for f in formulas]
     required = named_kinds(formulas)
     rows = torch.arange(len(formulas)).repeat_interleave(candidates)
-    layout = W.sample_layout(len(rows), generator, required[rows])
+    layout = sample_layout(len(rows), generator, required[rows])
     sols = solve_batch([grounded[i] for i in rows.tolist()], layout, generator, horizon)
     maps = layout_to_maps(*layout)
     for i in range(len(formulas)):

@@ -34,14 +34,14 @@ from torchrl.modules import (
 )
 
 from ltl_torchrl.envs.formula_tensors import FORMULA_KEY
-from ltl_torchrl.models.planner import (
+from ltl_torchrl.models.planner import CompositionalPlanner
+from ltl_torchrl.models.planner_arch import (
     EMBED_KEY,
     HIDDEN_KEY,
     MEMORY_KEY,
     OBS_KEYS,
     OUT_KEY,
     TREE_FIELDS,
-    CompositionalPlanner,
     flatten_observation,
 )
 

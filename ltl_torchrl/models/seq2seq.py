@@ -28,7 +28,7 @@ from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.ltl.symbols import ACTIONS, PROPOSITIONS
 from ltl_torchrl.models.encoder import Encoder
-from ltl_torchrl.models.planner import flatten_observation
+from ltl_torchrl.models.planner_arch import flatten_observation
 from ltl_torchrl.models.vocab import WordModelCheckpoint, WordVocab, init_glove
 
 KIND = "seq2seq"

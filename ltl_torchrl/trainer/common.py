@@ -1,8 +1,8 @@
 """What every training stage shares: config validation, run directory, seeding, threads.
 
 Run directories, input files and seeding live in :mod:`ltl_torchrl.runtime` (below every layer,
-so the ``eval`` / ``report`` stages of :mod:`ltl_torchrl.eval` use them without importing the
-trainer); this module re-exports them beside the config validation and the ``run_tag`` resolver.
+so evaluation writes its reports without importing the trainer); this module re-exports them
+beside the config validation and the ``run_tag`` resolver.
 """
 
 from __future__ import annotations

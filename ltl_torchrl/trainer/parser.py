@@ -28,6 +28,7 @@ from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 
 from ltl_torchrl.data import Command
 from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.actions import pad_actions
 from ltl_torchrl.envs.maps import maps_to_layout
 from ltl_torchrl.losses import SupervisedLoss
 from ltl_torchrl.ltl import accepts, ground
@@ -100,7 +101,7 @@ def demo_dataset(agent: Seq2SeqAgent, commands: Sequence[Command]) -> TensorDict
     tokens, length = agent.words.encode_batch([c.sentence for c, _ in rows],
                                               agent.config.max_words)
     grid, agent_pos, facing = maps_to_layout([d.map for _, d in rows])
-    actions = W.pad_actions([d.actions for _, d in rows], W.HORIZON)
+    actions = pad_actions([d.actions for _, d in rows], W.HORIZON)
     n_actions = torch.tensor([len(d.actions) for _, d in rows])
     return TensorDict(tokens=tokens, length=length, grid=grid, agent=agent_pos, facing=facing,
                       actions=actions, n_actions=n_actions, batch_size=[len(rows)])

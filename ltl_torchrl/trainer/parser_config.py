@@ -1,5 +1,10 @@
 """The parser stage's schema (``configs/parser*.yaml``): every setting of supervised, seq2seq
-and weakly supervised parser training, with its default, and the checks that need only it."""
+and weakly supervised parser training, with its default, and the checks that need only it.
+
+The defaults are the shipped supervised recipe (``configs/parser.yaml`` names no setting); the
+Hydra groups of ``configs/`` hold what other recipes change: ``method/`` (the weak methods'
+smaller model and budget), ``weak/`` (the released weak parsers' reward and memory),
+``variant/parser/`` (the data directory and what goes with it) and ``logger/``."""
 
 from __future__ import annotations
 
@@ -36,7 +41,8 @@ class LossConfig:
 class WeakConfig:
     """Weak supervision (``method=reinforce | iml``): exploration, reward, schedules."""
 
-    planner: str = "checkpoints/planner.pt"  # the reward's planner (docs/spec.md §5)
+    planner: str = "checkpoints/planner-wide.pt"  # the planner of R(z, E) with reward=planner
+    #                 (docs/spec.md §5): the committed weak parsers' (checkpoints/planner.pt plans)
     reward: str = "planner"  # the demonstrator model of R(z, E): planner (the paper's: the
     #                          learned planner's likelihood) | rational | maxent (exact models,
     #                          data/demonstrators.py) | accept (1 if every demo is accepted)

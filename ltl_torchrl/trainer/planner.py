@@ -6,12 +6,14 @@ The loop, in TorchRL's sota-implementations style (factories in :mod:`.planner_u
 losses in :mod:`ltl_torchrl.losses.a2c` and :mod:`ltl_torchrl.losses.imitation`)::
 
     for epoch in imitation.epochs:              # behaviour cloning (0 epochs: RL only)
-        for batch in length_batches(demos):     # oracle demonstrations, similar lengths
+        for batch in imitation_buffer(demos):   # replay buffer of oracle demonstrations,
+                                                #   batches of similar lengths
                                                 #   (imitation.labels=expert: relabelled)
             update(PlannerImitation(batch))     # teacher-forced NLL + critic regression
-    for round in dagger.rounds:                 # DAgger: the planner executes, the oracle
-        data += dagger_rows(net, demos[subset]) #   labels every state it visits, and
-        dagger.epochs x the epoch above on data #   imitation goes on over the aggregate
+    for round in dagger.rounds:                 # DAgger: the planner executes (env.rollout)
+        data += dagger_rows(net, demos.sample())#   tasks sampled from the demos, the oracle
+        dagger.epochs x the epoch above on data #   labels every state it visits, and
+                                                #   imitation goes on over the aggregate
     for data in collector:                      # [N, T] frames of CraftTaskEnv episodes
         a2c.advantage(data)                     # no grad: values from stored states, GAE
         losses = update(data)                   # A2CLoss / ClipPPOLoss, row minibatches

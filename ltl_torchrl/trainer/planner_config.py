@@ -1,4 +1,11 @@
-"""The schema of ``configs/planner.yaml`` (one dataclass per group) and its checks."""
+"""The planner stage's schema (one dataclass per group), its shipped recipe and its checks.
+
+:class:`Recipe` is the stage's schema: its defaults are the recipe of
+``checkpoints/planner-narrow.pt``, so ``configs/planner.yaml`` names no setting and
+``configs/planner_{wide,more,rl,everyday}.yaml`` only what they change. :class:`Config` keeps the
+settings of the released code (Kuo et al.: A2C with RMSprop, reinforcement learning only, no
+memory), the base that programmatic runs (the tests' tiny configs) and
+``trainer.planner.recipe_differences`` (keys an older export lacks) start from."""
 
 from __future__ import annotations
 
@@ -8,7 +15,7 @@ import torch
 
 from ltl_torchrl.collectors.factory import CollectorConfig
 from ltl_torchrl.losses.a2c import A2CConfig
-from ltl_torchrl.models.planner import PlannerConfig
+from ltl_torchrl.models.planner_arch import PlannerConfig
 from ltl_torchrl.trainer.common import ConfigError
 from ltl_torchrl.trainer.loggers import LoggerConfig
 from ltl_torchrl.trainer.planner_utils import EnvConfig
@@ -113,7 +120,7 @@ class RunConfig:
 
 @dataclass
 class Config:
-    """The schema of ``configs/planner.yaml``."""
+    """The settings of the released code (the base of :class:`Recipe`, module doc)."""
 
     seed: int = 0
     threads: int = 1
@@ -128,6 +135,53 @@ class Config:
     eval: EvalConfig = field(default_factory=EvalConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
     run: RunConfig = field(default_factory=RunConfig)
+
+
+@dataclass
+class Recipe(Config):
+    """The planner stage's schema, whose defaults are the shipped recipe: a memory of the cells
+    seen, 10 epochs of behaviour cloning of the oracle, then 8 DAgger rounds labelled by the
+    window-limited expert, no reinforcement learning (``checkpoints/planner-narrow.pt``, ~2 h on 2
+    cores; docs/planner.md says why each setting departs from the released code's,
+    :class:`Config`). A PPO stage after imitation (``train.max_minutes > 0``) has these settings."""
+
+    env: EnvConfig = field(default_factory=lambda: EnvConfig(
+        max_nodes=32,  # grounded trees of <= 16-symbol formulas have <= 32 nodes (released: 48)
+    ))
+    model: ModelConfig = field(default_factory=lambda: ModelConfig(
+        memory_hidden=64,  # also read the memory of the cells seen (docs/spec.md §2.6)
+    ))
+    loss: A2CConfig = field(default_factory=lambda: A2CConfig(
+        kind="ppo",  # TorchRL ClipPPOLoss (a2c: checkpoints/planner-a2c.pt)
+        entropy_coeff=0.05,  # released: 0.1, annealed to train.entropy_coeff_final
+        normalize_advantage=True,
+        bptt=False,  # gradients stop at the stored recurrent state
+    ))
+    imitation: ImitationConfig = field(default_factory=lambda: ImitationConfig(
+        epochs=10,  # released: 0 (RL only)
+        demos=80000,
+        batch_size=128,
+    ))
+    dagger: DaggerConfig = field(default_factory=lambda: DaggerConfig(
+        rounds=8,
+        episodes=10000,  # executions per round
+        expert="belief",  # the window-limited expert: sees only the cells seen so far
+    ))
+    optim: OptimConfig = field(default_factory=lambda: OptimConfig(
+        name="adam",  # released: rmsprop
+    ))
+    train: TrainConfig = field(default_factory=lambda: TrainConfig(
+        total_frames=5_000_000,
+        max_minutes=0.0,  # PPO budget after imitation; 0: none, as for every imitation-trained
+        #                   planner in checkpoints/ (fine-tuning measured neutral to harmful:
+        #                   configs/planner_rl.yaml, docs/planner.md); RL only (planner-a2c): 42
+        minibatches=16,  # 16 updates of 128 frames per 2048-frame batch (released: 1)
+        epochs=2,  # passes over each batch (planner-a2c: 1)
+        entropy_coeff_final=0.01,
+    ))
+    run: RunConfig = field(default_factory=lambda: RunConfig(
+        export="checkpoints/planner-narrow.pt",  # the released file (check_export guards it)
+    ))
 
 
 def check_config(cfg: Config) -> None:

@@ -1,6 +1,12 @@
 """The imitation stages of planner pretraining (``trainer.planner``): behaviour cloning of
 cached oracle demonstrations (optionally relabelled by the window expert), then DAgger rounds
-over the planner's own executions."""
+over the planner's own executions.
+
+Batches come from TorchRL replay buffers: an imitation epoch is one iteration of a buffer of the
+demonstrations and labelled executions (:func:`imitation_buffer`), a DAgger round's tasks one
+sample without replacement of the demonstrations; each is drawn from a generator seeded by the
+epoch or the round, so that a resumed run draws the same.
+"""
 
 from __future__ import annotations
 
@@ -13,13 +19,16 @@ from typing import Any
 import torch
 from tensordict import TensorDict
 from torch import Tensor
-from torchrl.data import LazyTensorStorage, ReplayBuffer
+from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
+from torchrl.data.replay_buffers import Sampler
 
-from ltl_torchrl.data.oracle import TransitionCache
+from ltl_torchrl.data.product import TransitionCache
 from ltl_torchrl.envs.formula_tensors import FORMULA_KEY
 from ltl_torchrl.losses.imitation import IMITATION_KEYS, PlannerImitation, length_batches
 from ltl_torchrl.ltl import parse
-from ltl_torchrl.models.planner import CompositionalPlanner, PlannerConfig, load_planner
+from ltl_torchrl.models.planner import CompositionalPlanner
+from ltl_torchrl.models.planner_arch import PlannerConfig
+from ltl_torchrl.models.planner_checkpoint import load_planner
 from ltl_torchrl.trainer.checkpoint import load_checkpoint, save_checkpoint
 from ltl_torchrl.trainer.common import ConfigError
 from ltl_torchrl.trainer.planner_config import Config, imitation_epochs
@@ -60,7 +69,65 @@ def demo_buffer(cfg: Config, directory: Path) -> ReplayBuffer:
     demos = oracle_demos(cfg, directory)
     buffer = ReplayBuffer(storage=LazyTensorStorage(len(demos)),
                           batch_size=cfg.imitation.batch_size)
-    buffer.extend(demos)
+    buffer.extend(demos.exclude("formula_text"))  # as imitation_buffer
+    return buffer
+
+
+class LengthBatchSampler(Sampler):
+    """Samples a replay buffer without replacement in epochs of
+    :func:`~ltl_torchrl.losses.imitation.length_batches` (drawn from the buffer's generator):
+    batches of rows of similar ``length``, so that padding each to its longest wastes little.
+    ``length`` is that of the rows the buffer holds, in storage order; the buffer's iteration
+    stops at the end of each epoch (``ran_out``)."""
+
+    def __init__(self, length: Tensor):
+        self.length = length
+        self._batches: list[Tensor] = []
+        self._ran_out = False
+
+    def sample(self, storage, batch_size: int) -> tuple[Tensor, dict]:
+        if len(storage) != len(self.length):
+            raise RuntimeError(f"LengthBatchSampler: the buffer holds {len(storage)} rows, "
+                               f"the lengths {len(self.length)}")
+        if not self._batches:
+            self._batches = length_batches(self.length, batch_size, self._rng)
+        index = self._batches.pop(0)
+        self._ran_out = not self._batches
+        return index, {}
+
+    @property
+    def ran_out(self) -> bool:
+        return self._ran_out
+
+    @ran_out.setter
+    def ran_out(self, value: bool) -> None:
+        self._ran_out = value
+
+    def _empty(self) -> None:
+        self._batches, self._ran_out = [], False
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"batches": list(self._batches), "ran_out": self._ran_out}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        self._batches, self._ran_out = list(state_dict["batches"]), state_dict["ran_out"]
+
+    def dumps(self, path) -> None:
+        Path(path).mkdir(parents=True, exist_ok=True)
+        torch.save(self.state_dict(), Path(path) / "length_batches.pt")
+
+    def loads(self, path) -> None:
+        self.load_state_dict(torch.load(Path(path) / "length_batches.pt"))
+
+
+def imitation_buffer(data: TensorDict, batch_size: int) -> ReplayBuffer:
+    """``data`` (demonstrations and labelled executions) in a replay buffer whose iteration is
+    one imitation epoch: every row once, in batches of about ``batch_size`` rows of similar
+    length (:class:`LengthBatchSampler`). The ``formula_text`` the loss does not read stays out
+    (strings are slow to store: ~6 s per 20k rows)."""
+    buffer = ReplayBuffer(storage=LazyTensorStorage(len(data)),
+                          sampler=LengthBatchSampler(data["length"]), batch_size=batch_size)
+    buffer.extend(data.exclude("formula_text"))
     return buffer
 
 
@@ -129,8 +196,11 @@ def dagger_round(cfg: Config, net: CompositionalPlanner, demos: TensorDict,
                  done: TensorDict | None, round_: int, path: Path) -> TensorDict:
     """``done`` (the labelled executions of earlier rounds) plus those of round ``round_``,
     saved to ``path`` (rows of later rounds, left by an interrupted run, are dropped first)."""
-    gen = torch.Generator().manual_seed(cfg.seed + 6007 * (round_ + 1))
-    tasks = demos[torch.randperm(len(demos), generator=gen)[: cfg.dagger.episodes]]
+    pool = ReplayBuffer(storage=LazyTensorStorage(len(demos)),  # the demonstrations' rows
+                        sampler=SamplerWithoutReplacement(), batch_size=cfg.dagger.episodes,
+                        generator=torch.Generator().manual_seed(cfg.seed + 6007 * (round_ + 1)))
+    pool.extend(torch.arange(len(demos)))
+    tasks = demos[pool.sample()]  # dagger.episodes demonstrations, each at most once
     t0 = time.perf_counter()
     rows = dagger_rows(net, tasks, cfg.dagger.greedy, seed=cfg.seed + round_,
                        horizon=cfg.env.horizon, expert=cfg.dagger.expert,
@@ -160,6 +230,7 @@ def imitate(cfg: Config, net: CompositionalPlanner, optim, update, progress: Pro
         dagger = load_checkpoint(dagger_path, kind="planner_dagger")["rows"]  # init rows included
     else:
         dagger = initial_rows(cfg, demos)  # the labelled executions so far (None: none yet)
+    buffer = None  # the rows of the epochs since the last round
     while progress.imitation_epoch < total:
         t0 = time.perf_counter()
         after = progress.imitation_epoch - cfg.imitation.epochs  # DAgger epochs done
@@ -168,16 +239,16 @@ def imitate(cfg: Config, net: CompositionalPlanner, optim, update, progress: Pro
         if after >= 0 and after % cfg.dagger.epochs == 0:
             dagger = dagger_round(cfg, net, demos, dagger, after // cfg.dagger.epochs,
                                   dagger_path)
-        if dagger is None:
-            data = demos
-        else:
-            data = dagger.exclude("round")
-            data = torch.cat([demos, data]) if cfg.dagger.demos else data
-        gen = torch.Generator().manual_seed(cfg.seed + 31 * progress.imitation_epoch)
-        batches = length_batches(data["length"], cfg.imitation.batch_size, gen)
-        losses = torch.stack([update(loss_fn(data[rows]), IMITATION_KEYS, "accuracy",
+            buffer = None
+        if buffer is None:
+            data = demos if dagger is None else dagger.exclude("round")
+            if dagger is not None and cfg.dagger.demos:
+                data = torch.cat([demos, data])
+            buffer = imitation_buffer(data, cfg.imitation.batch_size)
+        buffer.set_rng(torch.Generator().manual_seed(cfg.seed + 31 * progress.imitation_epoch))
+        losses = torch.stack([update(loss_fn(batch), IMITATION_KEYS, "accuracy",
                                      max_grad_norm=cfg.imitation.max_grad_norm)
-                              for rows in batches]).mean()
+                              for batch in buffer]).mean()
         progress.imitation_epoch += 1
         progress.imitation_elapsed += time.perf_counter() - t0
         metrics = {f"imitation/{k}": v.item() for k, v in losses.items()}
@@ -185,7 +256,7 @@ def imitate(cfg: Config, net: CompositionalPlanner, optim, update, progress: Pro
                     for k, v in evaluate(net, items, cfg.eval.seed).items()}
         metrics["imitation/elapsed_min"] = progress.imitation_elapsed / 60
         metrics["imitation/dagger_rows"] = float(0 if dagger is None else len(dagger))
-        metrics["imitation/rows"] = float(len(data))  # rows this epoch trained on
+        metrics["imitation/rows"] = float(len(buffer))  # rows this epoch trained on
         logger.log_metrics(metrics, step=progress.imitation_epoch)
         show_executions(cfg, net, items, logger, progress.imitation_epoch,
                         progress.imitation_epoch, "imitation/exec")

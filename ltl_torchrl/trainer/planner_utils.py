@@ -37,11 +37,14 @@ from torchrl.envs import Compose, InitTracker, TransformedEnv
 from tqdm import tqdm
 
 from ltl_torchrl.data.belief import belief_actions
-from ltl_torchrl.data.oracle import TransitionCache, optimal_actions
+from ltl_torchrl.data.oracle import optimal_actions
+from ltl_torchrl.data.product import TransitionCache
 from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.actions import pad_actions
 from ltl_torchrl.envs.formula_tensors import FORMULA_KEY, FormulaTrees, tree_tensors
 from ltl_torchrl.envs.maps import Map, layout_to_maps, maps_to_layout
 from ltl_torchrl.envs.task import CraftTaskEnv
+from ltl_torchrl.envs.transforms import RewardShaping
 from ltl_torchrl.ltl import (
     CLASSES,
     CONSTRUCTIONS,
@@ -52,8 +55,9 @@ from ltl_torchrl.ltl import (
     sample_formula,
     sample_general,
 )
-from ltl_torchrl.models.planner import CompositionalPlanner, PlannerConfig
+from ltl_torchrl.models.planner import CompositionalPlanner
 from ltl_torchrl.models.planner_api import rollout
+from ltl_torchrl.models.planner_arch import PlannerConfig
 from ltl_torchrl.models.planner_episodes import (  # re-exported: the training loop's evaluation
     EVAL_SETS,  # noqa: F401
     GENERAL,
@@ -88,7 +92,7 @@ class EnvConfig:
     feasible_maps: int = 2  # random maps tried per formula by that check
     max_formulas: int = 8192  # CraftTaskEnv registry bound (then it redraws seen formulas)
     horizon: int = W.HORIZON
-    shaping: float = 0.0  # potential-based reward shaping coefficient (CraftTaskEnv); 0 = off
+    shaping: float = 0.0  # potential-based reward shaping coefficient (RewardShaping); 0 = off
     shaping_world: bool = True  # the potential includes the distance to the next object
     shaping_form: str = "linear"  # "linear" (-c * to-go) or "value" (c * gamma ** to-go)
     shaping_gamma: float | None = None  # discount of the shaping; None: the learner's loss.gamma
@@ -175,7 +179,8 @@ class TrainingFormulas:
 
 # ------------------------------------------------------------------------------ env, model
 def make_env(cfg: EnvConfig, planner: PlannerConfig, seed: int | None = None) -> TransformedEnv:
-    """The training env: ``CraftTaskEnv`` + ``InitTracker`` + ``FormulaTrees`` + state primer.
+    """The training env: ``CraftTaskEnv`` + ``RewardShaping`` (when ``cfg.shaping``) +
+    ``InitTracker`` + ``FormulaTrees`` + state primer.
 
     A top-level function: ``functools.partial(make_env, cfg, planner)`` is the picklable env
     factory that collectors (and their spawned workers) call.
@@ -190,14 +195,17 @@ def make_env(cfg: EnvConfig, planner: PlannerConfig, seed: int | None = None) ->
         horizon=cfg.horizon,
         max_formulas=cfg.max_formulas,
         seed=seed,
-        shaping=cfg.shaping,
-        shaping_gamma=0.9 if cfg.shaping_gamma is None else cfg.shaping_gamma,
-        shaping_world=cfg.shaping_world,
-        shaping_form=cfg.shaping_form,
         memory=planner.memory_hidden > 0,
     )
+    shaping = [RewardShaping(
+        cfg.shaping,
+        gamma=0.9 if cfg.shaping_gamma is None else cfg.shaping_gamma,
+        world=cfg.shaping_world,
+        form=cfg.shaping_form,
+    )] if cfg.shaping else []
     primer = PlannerTrunk(CompositionalPlanner(planner), cfg.max_nodes).make_tensordict_primer()
-    return TransformedEnv(base, Compose(InitTracker(), FormulaTrees(cfg.max_nodes), primer))
+    return TransformedEnv(
+        base, Compose(*shaping, InitTracker(), FormulaTrees(cfg.max_nodes), primer))
 
 
 def env_factory(cfg: EnvConfig, planner: PlannerConfig) -> functools.partial:
@@ -241,7 +249,7 @@ def make_demos(cfg: EnvConfig, n: int, seed: int, candidates: int = 2,
                     actions.append(hit[1])
                     bar.update()
     grid, agent, facing = maps_to_layout(maps)
-    padded = W.pad_actions(actions, cfg.horizon)
+    padded = pad_actions(actions, cfg.horizon)
     length = torch.tensor([len(a) for a in actions], dtype=torch.int64)
     distance = (length.unsqueeze(-1) - torch.arange(cfg.horizon)).clamp(min=0)
     return TensorDict({
@@ -257,8 +265,9 @@ def make_demos(cfg: EnvConfig, n: int, seed: int, candidates: int = 2,
 def dagger_rows(net: CompositionalPlanner, demos: TensorDict, greedy: bool = False,
                 seed: int = 0, horizon: int = W.HORIZON, chunk: int = 2048,
                 expert: str = "oracle", samples: int = 8, position: bool = False) -> TensorDict:
-    """The planner's own executions of the (formula, map) pairs of ``demos`` rows, labelled at
-    every state they visit by the ``expert``: ``oracle`` (:func:`ltl_torchrl.data.oracle.
+    """The planner's own executions of the (formula, map) pairs of ``demos`` rows (``rollout``:
+    the task env's ``env.rollout``, ``chunk`` rows at a time), labelled at every state they
+    visit by the ``expert``: ``oracle`` (:func:`ltl_torchrl.data.oracle.
     optimal_actions`, which sees the whole map) or ``belief`` (:func:`ltl_torchrl.data.belief.
     belief_actions` over ``samples`` maps, which knows only the cells seen so far, and where the
     robot stands if ``position``). Rows in the format of :func:`make_demos`, for DAgger (Ross
@@ -274,7 +283,7 @@ def dagger_rows(net: CompositionalPlanner, demos: TensorDict, greedy: bool = Fal
         layout = tuple(part[k] for k in ("grid", "agent", "facing"))
         out = rollout(net, formulas, layout_to_maps(*layout), greedy=greedy, horizon=horizon,
                       grounded=True, generator=gen)
-        part["action"] = W.pad_actions(out["actions"], horizon)
+        part["action"] = pad_actions(out["actions"], horizon)
         part["length"] = torch.tensor([len(a) for a in out["actions"]], dtype=torch.int64)
         part["optimal"], part["distance"] = expert_labels(
             part, formulas, expert, samples, seed + lo, cache, horizon, position)

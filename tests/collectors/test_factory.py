@@ -1,6 +1,7 @@
 """The collector factory builds the TorchRL collector each kind names, and rejects bad kinds."""
 
 import functools
+import importlib.util
 import os
 import subprocess
 import sys
@@ -154,6 +155,26 @@ def test_two_node_recipe_on_loopback_trains_the_planner(tmp_path):
             if node.poll() is None:
                 node.kill()
                 node.wait()
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None,
+                    reason="Ray is an optional extra (make install-ray)")
+def test_ray_collector_trains_the_planner(tmp_path):
+    """Planner RL on two Ray actors (collector.kind=ray): three A2C iterations of 32 frames."""
+    repo = Path(__file__).resolve().parents[2]
+    cmd = [
+        sys.executable, "-m", "ltl_torchrl.trainer", "--config-name", "planner",
+        f"run.root={tmp_path}", "run.name=ray", "run.export=", "logger.wandb=false",
+        "collector.kind=ray", "collector.num_workers=2", "loss.kind=a2c", "train.epochs=1",
+        "env.formulas=[F apple]", "env.n_envs=4", "env.max_nodes=8",
+        "collector.frames_per_batch=32", "train.total_frames=96", "train.minibatches=1",
+        "train.max_minutes=null", "imitation.epochs=0", "dagger.rounds=0",
+        "eval.per_class=0", "eval.general=0", "eval.interval=0",
+    ]
+    out = subprocess.run(cmd, cwd=repo, env={**os.environ, "OMP_NUM_THREADS": "1"},
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "[planner] it 3 frames 96 " in out.stdout
 
 
 def test_distributed_collector_starts_no_process_before_its_first_batch():

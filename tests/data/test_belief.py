@@ -20,6 +20,8 @@ from ltl_torchrl.data.belief import (
 from ltl_torchrl.data.oracle import optimal_actions
 from ltl_torchrl.data.replay import replay_many
 from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.actions import pad_actions
+from ltl_torchrl.envs.layout import sample_layout
 from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.ltl import ACTIONS, accepts, ground, parse
 from ltl_torchrl.trainer.planner_utils import EnvConfig, TrainingFormulas, draw_feasible_maps
@@ -48,7 +50,7 @@ def test_world_window_cells_are_the_25_cells_around_the_robot_inside_the_map():
 @pytest.mark.parametrize("seed", range(3))
 def test_consistent_layouts_keep_the_seen_cells_and_place_every_named_kind(seed):
     gen = torch.Generator().manual_seed(seed)
-    grid, agent, facing = W.sample_layout(40, gen, required=torch.ones(40, 6, dtype=torch.bool)
+    grid, agent, facing = sample_layout(40, gen, required=torch.ones(40, 6, dtype=torch.bool)
                                           .bernoulli_(0.5, generator=gen))
     seen = W.window_cells(agent)
     required = torch.zeros(40, 6, dtype=torch.bool)
@@ -192,7 +194,7 @@ def test_rollout_episodes_end_at_first_acceptance_and_success_is_the_semantics(m
     early = [i for i, (seq, ok) in enumerate(zip(actions, success.tolist(), strict=True))
              if not ok and len(seq) < W.HORIZON]
     if early:  # a failure before the horizon: the formula was violated, no continuation left
-        padded = W.pad_actions([actions[i] + [0] for i in early], W.HORIZON)
+        padded = pad_actions([actions[i] + [0] for i in early], W.HORIZON)
         lengths = torch.tensor([len(actions[i]) + 1 for i in early])
         _, distance = optimal_actions([formulas[i] for i in early],
                                       maps_to_layout([maps[i] for i in early]), padded, lengths)

@@ -8,15 +8,12 @@ import pytest
 import torch
 
 from ltl_torchrl.data.grammar import MACHINE_GRAMMAR
-from ltl_torchrl.data.oracle import (
-    Solution,
-    TransitionCache,
-    optimal_actions,
-    solve,
-    solve_batch,
-)
+from ltl_torchrl.data.oracle import Solution, optimal_actions, solve, solve_batch
+from ltl_torchrl.data.product import TransitionCache
 from ltl_torchrl.data.replay import replay_actions
 from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.actions import action_ids, pad_actions
+from ltl_torchrl.envs.layout import sample_layout
 from ltl_torchrl.envs.maps import Map, layout_to_maps, maps_to_layout
 from ltl_torchrl.ltl import ACTIONS, BASE_ATOMS, PROPOSITIONS, accepts, ground, parse
 
@@ -111,7 +108,7 @@ def test_oracle_matches_exhaustive_search_on_random_problems():
     rng = random.Random(7)
     formulas = [ground(parse(MACHINE_GRAMMAR.sample(rng).formula)) for _ in range(48)]
     required = torch.tensor([[a in f.atoms() for a in BASE_ATOMS] for f in formulas])
-    layout = W.sample_layout(len(formulas), torch.Generator().manual_seed(3), required=required)
+    layout = sample_layout(len(formulas), torch.Generator().manual_seed(3), required=required)
     maps = layout_to_maps(*layout)
     got = solve_batch(formulas, layout, torch.Generator().manual_seed(0), horizon=4)
     found = 0
@@ -130,11 +127,11 @@ def test_optimal_actions_match_exhaustive_search_after_a_prefix():
     rng = random.Random(5)
     formulas = [ground(parse(MACHINE_GRAMMAR.sample(rng).formula)) for _ in range(32)]
     required = torch.tensor([[a in f.atoms() for a in BASE_ATOMS] for f in formulas])
-    layout = W.sample_layout(len(formulas), torch.Generator().manual_seed(4), required=required)
+    layout = sample_layout(len(formulas), torch.Generator().manual_seed(4), required=required)
     maps = layout_to_maps(*layout)
     prefixes = [[rng.randrange(len(ACTIONS)) for _ in range(rng.randrange(3))] for _ in formulas]
     lengths = torch.tensor([len(p) + 1 for p in prefixes])
-    actions = W.pad_actions([p + [0] for p in prefixes])
+    actions = pad_actions([p + [0] for p in prefixes])
     optimal, distance = optimal_actions(formulas, layout, actions, lengths, horizon=6)
     searched = 0
     for i, (f, m, pre) in enumerate(zip(formulas, maps, prefixes, strict=True)):
@@ -158,8 +155,8 @@ def test_optimal_actions_hold_the_oracles_own_first_action():
     f = ground(parse("F apple & F tree"))
     sol = solve(f, m, torch.Generator().manual_seed(0))
     k = len(sol.actions)
-    optimal, distance = optimal_actions([f], [m], W.pad_actions([sol.actions]), torch.tensor([k]))
-    taken = torch.tensor(W.action_ids(sol.actions))
+    optimal, distance = optimal_actions([f], [m], pad_actions([sol.actions]), torch.tensor([k]))
+    taken = torch.tensor(action_ids(sol.actions))
     assert optimal[0, torch.arange(k), taken].all()
     assert distance[0].tolist() == list(range(k, 0, -1))
     assert optimal[0, 0].sum() > 1  # a tie between first moves is pooled, not broken
@@ -226,7 +223,7 @@ def test_batch_equals_one_by_one_and_cache_reuse():
     rng = random.Random(11)
     formulas = [ground(parse(MACHINE_GRAMMAR.sample(rng).formula)) for _ in range(30)]
     required = torch.tensor([[a in f.atoms() for a in BASE_ATOMS] for f in formulas])
-    layout = W.sample_layout(len(formulas), torch.Generator().manual_seed(2), required=required)
+    layout = sample_layout(len(formulas), torch.Generator().manual_seed(2), required=required)
     maps = layout_to_maps(*layout)
     cache, stats = TransitionCache(), {}
     batched = solve_batch(

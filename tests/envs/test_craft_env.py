@@ -11,7 +11,9 @@ from torchrl.envs.utils import check_env_specs
 
 from ltl_torchrl.envs import CraftEnv, Map
 from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.layout import sample_layout
 from ltl_torchrl.envs.maps import layout_to_maps, maps_to_layout
+from ltl_torchrl.envs.memory import see
 from ltl_torchrl.ltl.symbols import ACTIONS
 
 
@@ -204,7 +206,7 @@ def test_map_json_round_trip():
 
 
 def test_maps_and_tensors_round_trip():
-    layout = W.sample_layout(300, torch.Generator().manual_seed(0))
+    layout = sample_layout(300, torch.Generator().manual_seed(0))
     maps = layout_to_maps(*layout)
     assert all(Map.from_json(json.loads(json.dumps(m.to_json()))) == m for m in maps)
     again = maps_to_layout(maps)
@@ -290,4 +292,4 @@ def test_memory_is_kept_across_steps_and_cleared_by_resets_of_its_row():
     td["_reset"] = torch.tensor([[True], [False], [False], [False]])
     out = env.reset(td, set_state=False)
     assert torch.equal(out["seen"][1:], td["seen"][1:])
-    assert torch.equal(out["seen"][0], W.see(out["world", "agent"][:1])[0])
+    assert torch.equal(out["seen"][0], see(out["world", "agent"][:1])[0])

@@ -9,7 +9,11 @@ from reference_world import ReferenceWorld
 
 from ltl_torchrl.envs import CraftEnv, Map
 from ltl_torchrl.envs import world as W
+from ltl_torchrl.envs.actions import action_ids, pad_actions
+from ltl_torchrl.envs.layout import sample_layout
 from ltl_torchrl.envs.maps import layout_to_maps, maps_to_layout
+from ltl_torchrl.envs.memory import recall, see
+from ltl_torchrl.envs.tensordicts import world_from_tensordict
 from ltl_torchrl.ltl.symbols import ACTIONS, BASE_ATOMS, FACINGS, PROPOSITIONS
 
 A = {name: i for i, name in enumerate(ACTIONS)}
@@ -191,7 +195,7 @@ def test_sampling_rules():
     n = 4000
     g = torch.Generator().manual_seed(0)
     required = torch.rand(n, W.N_OBJECTS, generator=g) < 0.5
-    grid, agent_, facing = W.sample_layout(n, g, required)
+    grid, agent_, facing = sample_layout(n, g, required)
     flat = grid.view(n, -1)
     present = torch.stack([(flat == k + 1).sum(1) for k in range(W.N_OBJECTS)], 1)
     assert present.max() <= 1  # at most one of each kind
@@ -208,14 +212,14 @@ def test_sampling_rules():
 
 def test_dense_maps_still_obey_the_neighbour_rule():
     g = torch.Generator().manual_seed(1)
-    grid, _, _ = W.sample_layout(2000, g, torch.ones(2000, 6, dtype=torch.bool))
+    grid, _, _ = sample_layout(2000, g, torch.ones(2000, 6, dtype=torch.bool))
     assert ((grid.view(2000, -1) > 0).sum(1) == 6).all()
     assert all(_placement_order_exists(g_) for g_ in grid.numpy())
 
 
 def test_neighbour_counts_and_window_cells_by_brute_force():
     g = torch.Generator().manual_seed(3)
-    grid, agent, _ = W.sample_layout(50, g, torch.ones(50, 6, dtype=torch.bool))
+    grid, agent, _ = sample_layout(50, g, torch.ones(50, 6, dtype=torch.bool))
     occupied = grid.view(50, -1) > 0
     counts, window = W.neighbour_counts(occupied.long()), W.window_cells(agent)
     for i in range(50):
@@ -229,9 +233,9 @@ def test_neighbour_counts_and_window_cells_by_brute_force():
 
 
 def test_sampling_is_a_function_of_the_generator():
-    a = W.sample_layout(64, torch.Generator().manual_seed(5))
-    b = W.sample_layout(64, torch.Generator().manual_seed(5))
-    c = W.sample_layout(64, torch.Generator().manual_seed(6))
+    a = sample_layout(64, torch.Generator().manual_seed(5))
+    b = sample_layout(64, torch.Generator().manual_seed(5))
+    c = sample_layout(64, torch.Generator().manual_seed(6))
     assert all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
     assert not torch.equal(a[0], c[0])
 
@@ -254,7 +258,7 @@ def test_start_rejects_invalid_layouts():
 
 def _check_lockstep(n: int, steps: int, place_prob: float, seed: int, through_env: bool):
     g = torch.Generator().manual_seed(seed)
-    layout = W.sample_layout(n, g, place_prob=place_prob)
+    layout = sample_layout(n, g, place_prob=place_prob)
     maps = layout_to_maps(*layout)
     refs = [ReferenceWorld(m.objects, m.agent, m.facing) for m in maps]
     keys = ("window", "inventory", "facing", "propositions", "memory")
@@ -262,11 +266,11 @@ def _check_lockstep(n: int, steps: int, place_prob: float, seed: int, through_en
         env = CraftEnv(horizon=10**6, memory=True)
         td = env.reset(maps=maps)
         obs = {k: td[k] for k in keys}
-        world = env.world_from_tensordict(td)
+        world = world_from_tensordict(td)
     else:
         world, o = W.start(*layout)
-        seen = W.see(world.agent)
-        obs = {**o._asdict(), "memory": W.recall(world.grid, world.agent, seen)}
+        seen = see(world.agent)
+        obs = {**o._asdict(), "memory": recall(world.grid, world.agent, seen)}
     # actions biased towards `use` so that many items get picked
     probs = torch.tensor([0.19, 0.19, 0.19, 0.19, 0.24])
     for t in range(steps + 1):
@@ -293,11 +297,11 @@ def _check_lockstep(n: int, steps: int, place_prob: float, seed: int, through_en
             td["action"] = action
             td = env.step(td)["next"]
             obs = {k: td[k] for k in keys}
-            world = env.world_from_tensordict(td)
+            world = world_from_tensordict(td)
         else:
             world, o = W.step(world, action)
-            seen = W.see(world.agent, seen)
-            obs = {**o._asdict(), "memory": W.recall(world.grid, world.agent, seen)}
+            seen = see(world.agent, seen)
+            obs = {**o._asdict(), "memory": recall(world.grid, world.agent, seen)}
     return sum(sum(r.inventory.values()) for r in refs)
 
 
@@ -311,9 +315,9 @@ def test_lockstep_with_reference_through_the_env():
 
 
 def test_pad_actions_takes_names_or_indices_and_refuses_unknown_ones():
-    padded = W.pad_actions([["up", "use"], [4], torch.tensor([0, 1, 2])], length=4)
+    padded = pad_actions([["up", "use"], [4], torch.tensor([0, 1, 2])], length=4)
     assert padded.tolist() == [[1, 4, 0, 0], [4, 0, 0, 0], [0, 1, 2, 0]]
-    assert W.pad_actions([["left"], []]).shape == (2, 1)
+    assert pad_actions([["left"], []]).shape == (2, 1)
     for bad in (["jump"], [5], [-1]):
         with pytest.raises(ValueError, match="unknown action"):
-            W.action_ids(bad)
+            action_ids(bad)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from ltl_torchrl.eval.__main__ import main
+from ltl_torchrl.cli.eval import main
 
 CHECKPOINT = Path(__file__).parents[2] / "checkpoints" / "parser-supervised.pt"
 LINE = {"sentence": "eventually take the apple", "formula": "F apple", "demos": [

@@ -10,16 +10,15 @@ from torchrl.modules import set_recurrent_mode
 
 from ltl_torchrl.envs.formula_tensors import tree_tensors
 from ltl_torchrl.ltl.parser import parse
-from ltl_torchrl.models.planner import (
+from ltl_torchrl.models.planner import CompositionalPlanner
+from ltl_torchrl.models.planner_arch import (
     EMBED_KEY,
     HIDDEN_KEY,
     OUT_KEY,
-    CompositionalPlanner,
     PlannerConfig,
     flatten_observation,
-    load_planner,
-    save_planner,
 )
+from ltl_torchrl.models.planner_checkpoint import load_planner, save_planner
 from ltl_torchrl.models.planner_modules import make_planner_actor_critic
 
 TREE = ("op", "children", "parent", "height", "num_nodes")

@@ -5,10 +5,13 @@ import random
 import pytest
 import torch
 
-from ltl_torchrl.envs import Map, world
+from ltl_torchrl.envs import Map
+from ltl_torchrl.envs.formula_tensors import FORMULA_KEY, tree_tensors
+from ltl_torchrl.envs.layout import sample_layout
 from ltl_torchrl.envs.maps import layout_to_maps
-from ltl_torchrl.ltl import accepts, ground, parse, sample_mixed
-from ltl_torchrl.ltl.symbols import ACTIONS
+from ltl_torchrl.envs.task import CraftTaskEnv
+from ltl_torchrl.ltl import DFA, accepts, ground, parse, sample_mixed
+from ltl_torchrl.ltl.symbols import ACTIONS, PROPOSITIONS
 from ltl_torchrl.models import (
     CompositionalPlanner,
     make_planner_actor_critic,
@@ -16,6 +19,7 @@ from ltl_torchrl.models import (
     rollout,
     score,
 )
+from ltl_torchrl.models.planner_arch import MEMORY_KEY, OBS_KEYS, TREE_FIELDS, flatten_observation
 
 
 def planner(seed=0, **kw):
@@ -27,7 +31,7 @@ def planner(seed=0, **kw):
 
 
 def random_maps(n, seed=0):
-    grid, agent, facing = world.sample_layout(n, torch.Generator().manual_seed(seed),
+    grid, agent, facing = sample_layout(n, torch.Generator().manual_seed(seed),
                                               place_prob=0.6)
     return layout_to_maps(grid, agent, facing)
 
@@ -115,3 +119,65 @@ def test_greedy_rollout_takes_the_argmax():
     for a, g in zip(run["actions"], lp, strict=True):
         if a:  # the greedy action has the largest log-prob: it is at least log(1/5)
             assert (g >= torch.log(torch.tensor(0.2)) - 1e-6).all()
+
+
+def step_loop(net, forms, maps, greedy, generator, horizon=20):
+    """The reference: ``env.step`` on every row until all are done, step 0 read by the DFA."""
+    forms = planner_formulas(forms)
+    env = CraftTaskEnv(ground=False, horizon=horizon, seed=0, memory=net.uses_memory)
+    td = env.reset(maps=maps, formulas=forms)
+    n = len(forms)
+    success, active = torch.zeros(n, dtype=torch.bool), torch.ones(n, dtype=torch.bool)
+    for i, (f, p) in enumerate(zip(forms, td["propositions"].tolist(), strict=True)):
+        dfa = DFA(f)
+        state = dfa.step(dfa.initial, dfa.letter_from_vector(p))
+        success[i], active[i] = dfa.accepting(state), not (dfa.accepting(state) or dfa.dead(state))
+    tree = tree_tensors(forms, max(f.size for f in forms))[FORMULA_KEY]
+    sched = net.schedule(*(tree[k] for k in TREE_FIELDS))
+    lengths, props, acts, logps = torch.zeros(n, dtype=torch.int64), [td["propositions"]], [], []
+    hidden = out = None
+    with torch.no_grad():
+        while bool(active.any()) and len(acts) < horizon:
+            obs = flatten_observation(*(td[k] for k in OBS_KEYS),
+                                      td[MEMORY_KEY] if net.uses_memory else None)
+            emb, hidden, out = net.step(obs, sched, hidden, out)
+            logp = torch.log_softmax(net.actor(emb), -1)
+            a = (logp.argmax(-1) if greedy
+                 else torch.multinomial(logp.exp(), 1, generator=generator).squeeze(-1))
+            td["action"] = a
+            td = env.step(td)["next"]
+            acts.append(a)
+            logps.append(logp.gather(-1, a.unsqueeze(-1)).squeeze(-1))
+            props.append(td["propositions"])
+            lengths += active
+            success |= active & (td["reward"].reshape(n) > 0)
+            active &= ~td["done"].reshape(n)
+    props = torch.stack(props, 1)
+    acts, logps = torch.stack(acts, 1), torch.stack(logps, 1)
+    return {"actions": [acts[i, :k].tolist() for i, k in enumerate(lengths.tolist())],
+            "log_probs": [logps[i, :k] for i, k in enumerate(lengths.tolist())],
+            "props": [props[i, :k + 1] for i, k in enumerate(lengths.tolist())],
+            "success": success}
+
+
+@pytest.mark.parametrize("memory", [0, 16], ids=["window", "memory"])
+@pytest.mark.parametrize("greedy", [True, False], ids=["greedy", "sampled"])
+def test_rollout_through_env_rollout_equals_a_step_loop(memory, greedy):
+    """``rollout`` (``env.rollout`` with partial steps) gives exactly the actions,
+    log-probabilities, traces and verdicts of the loop it replaced, which steps every row until
+    all are done and reads step 0 with the DFA, and draws the same samples; rows decided at
+    step 0 (``G flag``: dead, ``tree | !tree``: satisfied) included."""
+    net = planner(5, memory_hidden=memory)
+    rng = random.Random(6)
+    forms = [sample_mixed(rng)[1] for _ in range(40)] + ["G flag", "tree | !tree"]
+    maps = random_maps(len(forms), seed=7)
+    got = rollout(net, forms, maps, greedy=greedy, generator=torch.Generator().manual_seed(8))
+    ref = step_loop(net, forms, maps, greedy, torch.Generator().manual_seed(8))
+    assert got["actions"] == ref["actions"]
+    assert torch.equal(got["success"], ref["success"])
+    assert [] in got["actions"] and len(set(map(len, got["actions"]))) > 3
+    for lp, lp_ref, trace, props in zip(got["log_probs"], ref["log_probs"], got["traces"],
+                                        ref["props"], strict=True):
+        assert torch.equal(lp, lp_ref)
+        assert trace == [frozenset(p for p, v in zip(PROPOSITIONS, row, strict=True) if v)
+                         for row in props.tolist()]

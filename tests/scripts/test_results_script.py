@@ -7,11 +7,12 @@ import pytest
 from _scripts import load_script
 from PIL import Image
 
+from ltl_torchrl.cli.stages import run_stage
 from ltl_torchrl.data import generate, load_commands, write_commands
 from ltl_torchrl.eval.parser import evaluate
 from ltl_torchrl.models import CompositionalPlanner, load_parser, load_planner
-from ltl_torchrl.models.planner import PlannerConfig, save_planner
-from ltl_torchrl.trainer.stages import run_stage
+from ltl_torchrl.models.planner_arch import PlannerConfig
+from ltl_torchrl.models.planner_checkpoint import save_planner
 
 TINY = dict(emb_dim=16, enc_hidden=32, dec_hidden=64, dec_emb=16, attn_dim=32, glove=False,
             dropout=0.0)

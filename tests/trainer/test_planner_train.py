@@ -10,13 +10,16 @@ from pathlib import Path
 
 import pytest
 import torch
+from tensordict import TensorDict
 
+from ltl_torchrl.losses.imitation import length_batches
 from ltl_torchrl.ltl import parse
 from ltl_torchrl.models import CompositionalPlanner
 from ltl_torchrl.trainer.__main__ import USER_ERRORS
 from ltl_torchrl.trainer.checkpoint import CheckpointError, load_checkpoint
 from ltl_torchrl.trainer.common import ConfigError
 from ltl_torchrl.trainer.planner import Config, run
+from ltl_torchrl.trainer.planner_imitation import imitation_buffer
 from ltl_torchrl.trainer.planner_utils import (
     EnvConfig,
     EvalItem,
@@ -125,6 +128,24 @@ def test_imitation_epochs_run_first_resume_and_reuse_the_cached_demos(tmp_path):
     assert [s for s, _ in _scalars(tmp_path, "tiny", "imitation/loss_imitation")] == [1, 2, 3]
     nll = [v for _, v in _scalars(tmp_path, "tiny", "imitation/loss_imitation")]
     assert nll[-1] < nll[0]  # three epochs on 24 demonstrations fit them better
+
+
+def test_imitation_epochs_draw_the_length_batches_of_the_seeded_generator():
+    """An imitation epoch (one iteration of ``imitation_buffer``) is ``length_batches`` of the
+    epoch's generator: every row once, in the same batches as without the buffer, and a new
+    draw each epoch."""
+    gen = torch.Generator().manual_seed(0)
+    data = TensorDict({"length": torch.randint(1, 21, (50,), generator=gen),
+                       "row": torch.arange(50)}, [50])
+    buffer = imitation_buffer(data, 8)
+    epochs = []
+    for seed in (3, 4, 3):
+        buffer.set_rng(torch.Generator().manual_seed(seed))
+        epochs.append([batch["row"].tolist() for batch in buffer])
+        expected = length_batches(data["length"], 8, torch.Generator().manual_seed(seed))
+        assert epochs[-1] == [rows.tolist() for rows in expected]
+        assert sorted(sum(epochs[-1], [])) == list(range(50))
+    assert epochs[0] != epochs[1] and epochs[0] == epochs[2]
 
 
 def test_a_planner_with_memory_trains_by_imitation_and_a2c(tmp_path):
@@ -254,7 +275,7 @@ def test_model_init_starts_from_another_runs_planner_file(tmp_path):
     """``model.init`` loads a released planner file's weights before training (a run with
     nothing to train exports them unchanged; without it the weights are fresh); a missing file
     or one of other sizes is one ConfigError naming the setting."""
-    from ltl_torchrl.models.planner import load_planner
+    from ltl_torchrl.models.planner_checkpoint import load_planner
 
     idle = {"train.total_frames": 0}
     teacher = str(tmp_path / "teacher.pt")
@@ -277,7 +298,7 @@ def test_the_behaviour_cloning_term_holds_rl_to_the_oracle(tmp_path):
     the policy to uniform forgets the oracle's actions (their NLL on the demonstrations rises);
     the same RL with the replay-buffer behaviour-cloning term keeps them (the NLL falls)."""
     from ltl_torchrl.losses.imitation import PlannerImitation
-    from ltl_torchrl.models.planner import load_planner
+    from ltl_torchrl.models.planner_checkpoint import load_planner
     from ltl_torchrl.trainer.planner_imitation import oracle_demos
 
     demos = {"imitation.demos": 64, "imitation.batch_size": 16}

@@ -38,7 +38,9 @@ except ImportError:
 
 @pytest.mark.parametrize("kind, method", [
     ("multisync", "iml"), ("multisync", "reinforce"), ("distributed", "iml"),
-    pytest.param("ray", "iml", marks=pytest.mark.skipif(not HAS_RAY, reason="Ray not installed")),
+    ("distributed", "reinforce"),
+    *(pytest.param("ray", m, marks=pytest.mark.skipif(not HAS_RAY, reason="Ray not installed"))
+      for m in ("iml", "reinforce")),
 ])
 def test_weak_training_learns_on_two_workers(data_dir, tmp_path, kind, method):
     result = run_stage("parser", cfg(data_dir, tmp_path, f"{kind}-{method}", method=method,

@@ -269,7 +269,7 @@ def test_make_run_trains_the_recipe_of_the_released_weak_parser():
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    from ltl_torchrl.trainer import pipeline
+    from ltl_torchrl.cli import pipeline
     from ltl_torchrl.trainer.common import CONFIG_DIR, validate
     from ltl_torchrl.trainer.parser import Config
 

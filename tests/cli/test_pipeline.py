@@ -1,15 +1,19 @@
-"""The pipeline stage end to end on a tiny dataset (data → parser → eval → report), the eval
-stage's Plan with an (untrained) planner checkpoint, and the eval stage's input errors."""
+"""The pipeline stage end to end on a tiny dataset (data → parser → eval → report), its eval
+step's Plan with an (untrained) planner checkpoint, its data step's reuse of a dataset, and its
+eval step's input errors (:mod:`ltl_torchrl.cli.pipeline`)."""
 
 import json
 
 import pytest
 from PIL import Image
 
+from ltl_torchrl.cli import pipeline
+from ltl_torchrl.cli.pipeline import DataConfig, EvalConfig, ReportConfig, RunConfig
+from ltl_torchrl.cli.stages import run_stage
 from ltl_torchrl.models import CompositionalPlanner
-from ltl_torchrl.models.planner import PlannerConfig, save_planner
+from ltl_torchrl.models.planner_arch import PlannerConfig
+from ltl_torchrl.models.planner_checkpoint import save_planner
 from ltl_torchrl.trainer.common import ConfigError
-from ltl_torchrl.trainer.stages import run_stage
 
 TINY = dict(emb_dim=16, enc_hidden=32, dec_hidden=64, dec_emb=16, attn_dim=32, glove=False,
             dropout=0.0)
@@ -74,19 +78,63 @@ def test_eval_and_report_with_a_planner_reuse_the_checkpoint(piped, capsys):
     assert "planner's greedy episode" in report and "Plan skipped" not in report
 
 
-def test_eval_stage_missing_checkpoint_is_a_config_error(tmp_path):
+def test_the_data_step_generates_then_reuses(tmp_path, capsys):
+    """The pipeline's data step writes the splits once; a second run reuses them (overwrite
+    regenerates)."""
+    out = pipeline.make_data(DataConfig(out=str(tmp_path / "d"), num_commands=12, demos=1))
+    first = (out / "train.jsonl").read_bytes()
+    capsys.readouterr()
+    assert pipeline.make_data(DataConfig(out=str(out), num_commands=12, demos=1, seed=1)) == out
+    assert "reusing" in capsys.readouterr().out
+    assert (out / "train.jsonl").read_bytes() == first and len(first.splitlines()) >= 7
+
+
+def test_the_data_step_writes_what_the_data_cli_writes(tmp_path):
+    """One generator: the pipeline's data step and ``python -m ltl_torchrl.data generate``
+    write the same splits for the same settings."""
+    from ltl_torchrl.cli.data import main as data_main
+
+    step = pipeline.make_data(DataConfig(out=str(tmp_path / "step"), num_commands=12, demos=1))
+    assert data_main(["generate", "--out", str(tmp_path / "cli"), "--num-commands", "12",
+                      "--demos", "1", "--quiet"]) == 0
+    for split in ("train", "val", "test"):
+        assert (step / f"{split}.jsonl").read_bytes() == \
+            (tmp_path / "cli" / f"{split}.jsonl").read_bytes()
+
+
+def test_the_eval_step_missing_checkpoint_is_a_config_error(tmp_path):
     missing = tmp_path / "nope.pt"
     with pytest.raises(ConfigError, match=str(missing)):
-        run_stage("eval", {"checkpoint": str(missing), "run": {"root": str(tmp_path)}})
+        pipeline.evaluate_parser(EvalConfig(checkpoint=str(missing),
+                                            run=RunConfig(root=str(tmp_path))))
     assert not (tmp_path / "eval").exists()
 
 
-def test_eval_stage_missing_split_is_a_config_error(piped, tmp_path):
+def test_the_eval_step_missing_split_is_a_config_error(piped, tmp_path):
     tmp, _ = piped
     missing = tmp_path / "test.jsonl"
     with pytest.raises(ConfigError, match=f"split {missing}"):
-        run_stage("eval", {"checkpoint": str(tmp / "parser.pt"), "split": str(missing),
-                           "run": {"root": str(tmp_path)}})
+        pipeline.evaluate_parser(EvalConfig(checkpoint=str(tmp / "parser.pt"),
+                                            split=str(missing),
+                                            run=RunConfig(root=str(tmp_path))))
+    assert not (tmp_path / "eval").exists()
+
+
+def test_the_report_step_needs_the_eval_result(tmp_path):
+    with pytest.raises(ConfigError, match="eval.json"):
+        pipeline.report(ReportConfig(run=RunConfig(root=str(tmp_path), name="none")))
+
+
+def test_a_missing_split_stops_the_pipeline_at_its_eval_step(piped, tmp_path):
+    """Through the pipeline: the data and parser steps reuse what is there, then the eval
+    step's missing split is a ConfigError (one `error:` line from the command line)."""
+    tmp, _ = piped
+    cfg = pipeline_cfg(tmp, tmp / "no-planner.pt")
+    missing = tmp_path / "test.jsonl"
+    cfg["name"], cfg["eval"]["split"] = "tiny-missing", str(missing)
+    with pytest.raises(ConfigError, match=f"split {missing}"):
+        run_stage("pipeline", cfg)
+    assert not (tmp / "runs" / "tiny-missing").exists()
 
 
 def test_pipeline_checks_every_group_before_running(tmp_path):
@@ -99,13 +147,9 @@ def test_pipeline_checks_every_group_before_running(tmp_path):
 
 def _compose(name: str, overrides: list[str] = ()) -> dict:
     """``configs/<name>.yaml`` with ``overrides``, composed by Hydra as the CLI does."""
-    from hydra import compose, initialize_config_dir
-    from omegaconf import OmegaConf
+    from ltl_torchrl.cli.stages import compose
 
-    from ltl_torchrl.trainer.common import CONFIG_DIR
-
-    with initialize_config_dir(str(CONFIG_DIR), version_base=None):
-        return OmegaConf.to_container(compose(name, list(overrides)), resolve=True)
+    return compose(name, list(overrides))
 
 
 def test_make_reproduce_commands_compose_to_valid_stage_configs():
@@ -113,9 +157,8 @@ def test_make_reproduce_commands_compose_to_valid_stage_configs():
     configs the stages accept (the recipe takes an hour, so CI checks its wiring)."""
     import shlex
 
-    from ltl_torchrl.trainer import pipeline
+    from ltl_torchrl.cli.stages import stage_module
     from ltl_torchrl.trainer.common import REPO_ROOT, validate
-    from ltl_torchrl.trainer.stages import stage_module
 
     text = (REPO_ROOT / "Makefile").read_text().replace("\\\n", " ")
     recipe = text.split("\nreproduce:")[1].split("\n\n")[0]
@@ -154,9 +197,9 @@ def test_planner_yamls_are_the_recipes_of_the_committed_planners(config_name, re
     the ones that made them (and may rewrite them: `check_export`)."""
     import json
 
+    from ltl_torchrl.cli.stages import stage_module
     from ltl_torchrl.trainer.common import REPO_ROOT, validate
     from ltl_torchrl.trainer.planner import recipe_differences
-    from ltl_torchrl.trainer.stages import stage_module
 
     raw = _compose(config_name)
     raw.pop("stage")
@@ -172,8 +215,8 @@ def test_planner_yamls_are_the_recipes_of_the_committed_planners(config_name, re
 def test_the_planner_rl_yaml_fine_tunes_the_release_into_runs():
     """`--config-name planner_rl`: PPO with the behaviour-cloning term from the released
     planner, failure-weighted classes, exporting under runs/ (never over a release)."""
+    from ltl_torchrl.cli.stages import stage_module
     from ltl_torchrl.trainer.common import validate
-    from ltl_torchrl.trainer.stages import stage_module
 
     raw = _compose("planner_rl")
     raw.pop("stage")

@@ -1,5 +1,5 @@
-"""``python -m ltl_torchrl.parse``: fast help, one-line errors, JSON lines that stay UTF-8, and
-one command from a sentence to an executed GIF."""
+"""``python -m ltl_torchrl.parse`` (:mod:`ltl_torchrl.cli.parse`): fast help, one-line errors,
+JSON lines that stay UTF-8, and one command from a sentence to an executed GIF."""
 
 from __future__ import annotations
 
@@ -11,12 +11,12 @@ import sys
 import pytest
 from PIL import Image
 
+from ltl_torchrl.cli.parse import INVALID_UTF8, main
 from ltl_torchrl.envs import Map
-from ltl_torchrl.parse import INVALID_UTF8, main
 
 
 def test_help_explains_the_modes_and_imports_no_torch():
-    code = ("import sys\nfrom ltl_torchrl.parse import main\n"
+    code = ("import sys\nfrom ltl_torchrl.parse import main\n"  # the -m shim
             "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
             "print('torch' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -1,0 +1,2 @@
+# logger=csv: the CSV scalars only (no wandb).
+wandb: false

@@ -1,0 +1,2 @@
+# logger=online: wandb online (CSV beside it).
+wandb_mode: online

@@ -1,0 +1,2 @@
+# logger=tensorboard: TensorBoard beside CSV and wandb offline.
+tensorboard: true

@@ -1,0 +1,3 @@
+# The parser stages with variant=open (variant/open.yaml).
+data:
+  dir: data/open

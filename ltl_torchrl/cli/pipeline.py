@@ -1,0 +1,219 @@
+"""Stage ``pipeline`` (the default): data → parser → eval → report, one command.
+
+``python -m ltl_torchrl.trainer [variant=open] [data.seed=0] [parser.skip_if_checkpoint=false] ...``
+
+Each section of the config is checked against its schema before anything runs: ``data``
+(:class:`DataConfig`), ``parser`` (the parser stage's), ``eval`` (:class:`EvalConfig`) and
+``report`` (:class:`ReportConfig`). The steps call the library functions of the one command of
+their verb: ``data`` generates the dataset with :func:`ltl_torchrl.data.generate`, as
+``python -m ltl_torchrl.data generate`` does (and reuses it when its splits are there), ``parser``
+is the parser stage, ``eval`` scores the checkpoint with :func:`ltl_torchrl.eval.parser.evaluate`,
+as ``python -m ltl_torchrl.eval parser`` does (:func:`ltl_torchrl.eval.report.write_eval`), and
+``report`` writes ``report.md`` (:func:`ltl_torchrl.eval.report.write_report`).
+``configs/pipeline.yaml`` composes the sections from the schema defaults and the recipe's groups
+(``method@parser``, ``weak@parser``: those of ``configs/parser_weak_rational.yaml``) and wires
+them by interpolation: the parser trains on ``data.out``, ``eval`` scores ``parser.run.export``
+on ``data.out/test.jsonl`` into ``runs/<name>``, and ``report`` reads that run and the parser's
+run directory. A config given as a dict (:func:`~ltl_torchrl.cli.stages.run_stage`) may leave
+that wiring out: :func:`stage_configs` fills in what is unset the same way.
+``parser.skip_if_checkpoint`` (the pipeline's own key) reuses an existing ``parser.run.export``
+instead of training; ``configs/pipeline.yaml`` trains (IML + generator from the demonstrations,
+within ``parser.run.max_minutes``), resuming its run directory if a previous run was
+interrupted.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ltl_torchrl.cli.stages import run_stage, schema
+from ltl_torchrl.trainer.common import (
+    REPO_ROOT,
+    repo_path,
+    require_file,
+    run_dir,
+    run_tag,
+    save_config,
+    setup,
+    validate,
+)
+
+
+@dataclass
+class DataConfig:
+    """The pipeline's ``data`` section: generate a dataset (docs/spec.md §3) into ``out``,
+    skipped when it is already there."""
+
+    out: str = "data/machine"  # relative paths are from the repo root
+    variant: str = "machine"  # machine | open | everyday
+    seed: int = 0
+    num_commands: int = 1000
+    demos: int = 3
+    negation: bool = False
+    overwrite: bool = False  # regenerate even if the split files exist
+    threads: int = 1
+
+
+@dataclass
+class RunConfig:
+    root: str = "runs"
+    name: str = "eval"  # eval.json, eval.md, report.md and the PNGs go to <root>/<name>
+
+
+@dataclass
+class EvalConfig:
+    """The pipeline's ``eval`` section: score a parser checkpoint on a split beside the Random
+    baseline (docs/spec.md §6); relative paths are from the repo root. A missing checkpoint or
+    split is a ConfigError before anything is written."""
+
+    checkpoint: str = "checkpoints/parser-supervised.pt"
+    split: str = "data/machine/test.jsonl"
+    planner: str = "checkpoints/planner.pt"  # Plan is skipped (with a note) when missing
+    decode: str = "beam"  # beam | greedy
+    beam: int = 10
+    random: bool = True  # add the Random baseline row
+    classes: bool = True  # per-class rows in eval.md
+    seed: int = 0
+    threads: int = 1
+    run: RunConfig = field(default_factory=RunConfig)
+
+
+@dataclass
+class ReportConfig:
+    """The pipeline's ``report`` section: ``report.md`` beside the eval run's ``eval.json``."""
+
+    parser_run: str = "runs/parser-supervised"  # learning curve from its csv/ scalars
+    tracks: int = 3  # execution tracks (Figure 2)
+    seed: int = 0
+    threads: int = 1
+    run: RunConfig = field(default_factory=RunConfig)
+
+
+@dataclass
+class Config:
+    """The ``pipeline`` stage (``configs/pipeline.yaml``)."""
+
+    name: str = "pipeline"  # eval + report go to <root>/<name>
+    root: str = "runs"
+    data: dict[str, Any] = field(default_factory=dict)
+    parser: dict[str, Any] = field(default_factory=dict)
+    eval: dict[str, Any] = field(default_factory=dict)
+    report: dict[str, Any] = field(default_factory=dict)
+
+
+def _abs(p: str) -> Path:
+    q = Path(p).expanduser()
+    return q if q.is_absolute() else REPO_ROOT / q
+
+
+def stage_configs(cfg: Config) -> tuple[dict, dict, bool, dict, dict]:
+    """``(data, parser, skip_if_checkpoint, eval, report)`` section dicts, the wiring that a
+    dict config leaves unset filled in (``configs/pipeline.yaml`` sets it by interpolation)."""
+    data = copy.deepcopy(cfg.data)
+    parser = copy.deepcopy(cfg.parser)
+    skip = bool(parser.pop("skip_if_checkpoint", True))
+    data.setdefault("out", "data/machine")
+    method = parser.setdefault("method", "supervised")
+    parser.setdefault("data", {}).setdefault("dir", data["out"])
+    prun = parser.setdefault("run", {})
+    prun.setdefault("root", "runs")
+    tag = run_tag(method, parser.get("model", {}).get("generator", True))
+    prun.setdefault("name", f"parser-{tag}")
+    prun.setdefault("export", f"checkpoints/parser-{tag}.pt")
+    ev = copy.deepcopy(cfg.eval)
+    ev.setdefault("checkpoint", prun["export"])
+    ev.setdefault("split", str(Path(data["out"]) / "test.jsonl"))
+    ev.setdefault("run", {}).setdefault("root", cfg.root)
+    ev["run"].setdefault("name", cfg.name)
+    rep = copy.deepcopy(cfg.report)
+    rep.setdefault("parser_run", str(Path(prun["root"]) / prun["name"]))
+    rep.setdefault("run", {}).update(ev["run"])
+    return data, parser, skip, ev, rep
+
+
+def make_data(cfg: DataConfig) -> Path:
+    """The ``data`` step: generate the dataset into ``cfg.out`` (or reuse the splits there,
+    unless ``overwrite``); returns its directory."""
+    from ltl_torchrl.data import dataset_stats, generate, load_commands, stats_table
+    from ltl_torchrl.data.io import SPLITS
+
+    setup(cfg.seed, cfg.threads)
+    out = repo_path(cfg.out)
+    if not cfg.overwrite and all((out / f"{s}.jsonl").is_file() for s in SPLITS):
+        stats = dataset_stats({s: load_commands(out / f"{s}.jsonl") for s in SPLITS})
+        print(f"[data] reusing {out} (overwrite=true regenerates it)")
+    else:
+        ds = generate(num_commands=cfg.num_commands, demos=cfg.demos, variant=cfg.variant,
+                      seed=cfg.seed, negation=cfg.negation, progress=True)
+        ds.save(out)
+        stats = ds.stats
+        print(f"[data] wrote {out}")
+    print(stats_table(stats))
+    return out
+
+
+def evaluate_parser(cfg: EvalConfig) -> dict:
+    """The ``eval`` step: ``<run.root>/<run.name>/eval.json`` and ``eval.md``
+    (:func:`~ltl_torchrl.eval.report.write_eval`); returns the result and its ``dir``. A
+    missing checkpoint or split is a ConfigError before the run directory is made."""
+    from ltl_torchrl.eval.report import write_eval
+
+    checkpoint = require_file(repo_path(cfg.checkpoint), "parser checkpoint")
+    split = require_file(repo_path(cfg.split), "split")
+    setup(cfg.seed, cfg.threads)
+    out = run_dir(repo_path(cfg.run.root), cfg.run.name)
+    save_config(cfg, out)
+    result = write_eval(out, checkpoint, split, repo_path(cfg.planner) if cfg.planner else None,
+                        decode=cfg.decode, beam=cfg.beam, random=cfg.random,
+                        classes=cfg.classes, seed=cfg.seed)
+    return {**result, "dir": str(out)}
+
+
+def report(cfg: ReportConfig) -> dict:
+    """The ``report`` step: ``report.md`` and its PNGs in ``<run.root>/<run.name>``, beside
+    ``eval.json`` (:func:`~ltl_torchrl.eval.report.write_report`)."""
+    from ltl_torchrl.eval.report import write_report
+
+    out = run_dir(repo_path(cfg.run.root), cfg.run.name)
+    setup(cfg.seed, cfg.threads)
+    return write_report(out, repo_path(cfg.parser_run), cfg.tracks)
+
+
+def run(cfg: Config) -> dict:
+    """Run the four steps; prints and returns the summary (table + report path)."""
+    data, parser, skip, ev, rep = stage_configs(cfg)
+    # every section against its schema before the first step runs (typos fail in seconds)
+    data_cfg, _, ev_cfg, rep_cfg = (validate(c, schema(s), s) for s, c in (
+        ("data", data), ("parser", parser), ("eval", ev), ("report", rep)))
+    times: dict[str, float] = {}
+
+    def timed(step: str, fn, *args):
+        t0 = time.monotonic()
+        print(f"\n=== pipeline: {step} ===", flush=True)
+        out = fn(*args)
+        times[step] = time.monotonic() - t0
+        return out
+
+    timed("data", make_data, data_cfg)
+    export = _abs(parser["run"]["export"])
+    if skip and export.is_file():
+        print(f"\n=== pipeline: parser === reusing {export} "
+              "(parser.skip_if_checkpoint=false trains it)", flush=True)
+        times["parser"] = 0.0
+    else:
+        timed("parser", run_stage, "parser", parser)
+    result = timed("eval", evaluate_parser, ev_cfg)
+    written = timed("report", report, rep_cfg)
+    total = sum(times.values())
+    print("\n=== pipeline: summary ===")
+    print(result["table"])
+    print(result["note"])
+    print(f"report: {written['report']}")
+    print("time: " + ", ".join(f"{k} {v:.0f} s" for k, v in times.items())
+          + f"; total {total:.0f} s")
+    return {"table": result["table"], "report": written["report"], "eval": result,
+            "seconds": times}
