@@ -32,7 +32,6 @@ from typing import Any
 
 from ltl_torchrl.cli.stages import run_stage, schema
 from ltl_torchrl.trainer.common import (
-    REPO_ROOT,
     repo_path,
     require_file,
     run_dir,
@@ -103,11 +102,6 @@ class Config:
     parser: dict[str, Any] = field(default_factory=dict)
     eval: dict[str, Any] = field(default_factory=dict)
     report: dict[str, Any] = field(default_factory=dict)
-
-
-def _abs(p: str) -> Path:
-    q = Path(p).expanduser()
-    return q if q.is_absolute() else REPO_ROOT / q
 
 
 def stage_configs(cfg: Config) -> tuple[dict, dict, bool, dict, dict]:
@@ -199,7 +193,7 @@ def run(cfg: Config) -> dict:
         return out
 
     timed("data", make_data, data_cfg)
-    export = _abs(parser["run"]["export"])
+    export = repo_path(parser["run"]["export"])
     if skip and export.is_file():
         print(f"\n=== pipeline: parser === reusing {export} "
               "(parser.skip_if_checkpoint=false trains it)", flush=True)

@@ -64,7 +64,7 @@ def schema(name: str) -> type:
     """The schema dataclass of a stage or a pipeline section (:data:`SCHEMAS`); an unknown
     name is a ConfigError."""
     if name not in SCHEMAS:
-        raise ConfigError(f"unknown stage {name!r}; expected one of {', '.join(STAGES)}")
+        raise ConfigError(f"unknown stage {name!r}; expected one of {', '.join(SCHEMAS)}")
     module, cls = SCHEMAS[name].split(":")
     return getattr(importlib.import_module(module), cls)
 
