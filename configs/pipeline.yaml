@@ -26,7 +26,7 @@ parser:
   run:
     name: ${name}-parser                          # runs/pipeline-parser: resumable + logs
     export: ${root}/${name}/parser-weak.pt        # checkpoints/ keeps the released models
-  skip_if_checkpoint: false     # true: reuse run.export when it exists
+  # skip_if_checkpoint (true: reuse run.export when it exists): the pipeline schema's false
 
 eval:
   checkpoint: ${parser.run.export}

@@ -190,26 +190,8 @@ class Parser:
         if isinstance(sentences, str):
             return self.parse([sentences])[0]
         sentences = list(sentences)
-        return [self._result(s, nbest) for s, nbest in zip(sentences, self._decode(sentences),
-                                                           strict=True)]
-
-    @torch.no_grad()
-    def _decode(self, sentences: list[str], batch: int = 256
-                ) -> list[list[tuple[Formula, float]]]:
-        """``(formula, log-probability)`` candidates per sentence, best first."""
-        out = []
-        for i in range(0, len(sentences), batch):
-            enc = self.model.encode(*self.model.tokenize(sentences[i: i + batch]))
-            if self.decode == "greedy":
-                dec = self.model.greedy(enc)
-                ids, scores = dec.tokens[:, None], dec.log_prob[:, None]
-            else:
-                ids, scores = self.model.named_first(sentences[i: i + batch],
-                                                     *self.model.beam(enc, width=self.beam))
-            for row, row_scores in zip(ids.tolist(), scores.tolist(), strict=True):
-                out.append([(self.model.formulas.decode(t), s)
-                            for t, s in zip(row, row_scores, strict=True) if s > -np.inf])
-        return out
+        return [self._result(s, nbest) for s, nbest in zip(sentences, self.model.nbest(
+            sentences, self.decode, self.beam), strict=True)]
 
     def _result(self, sentence: str, candidates: list[tuple[Formula, float]]) -> ParseResult:
         nbest: dict[Formula, float] = {}

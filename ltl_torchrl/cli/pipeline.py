@@ -1,6 +1,6 @@
 """Stage ``pipeline`` (the default): data → parser → eval → report, one command.
 
-``python -m ltl_torchrl.trainer [variant=open] [data.seed=0] [parser.skip_if_checkpoint=false] ...``
+``python -m ltl_torchrl.trainer [variant=open] [data.seed=0] [parser.skip_if_checkpoint=true] ...``
 
 Each section of the config is checked against its schema before anything runs: ``data``
 (:class:`DataConfig`), ``parser`` (the parser stage's), ``eval`` (:class:`EvalConfig`) and
@@ -14,12 +14,13 @@ as ``python -m ltl_torchrl.eval parser`` does (:func:`ltl_torchrl.eval.report.wr
 (``method@parser``, ``weak@parser``: those of ``configs/parser_weak_rational.yaml``) and wires
 them by interpolation: the parser trains on ``data.out``, ``eval`` scores ``parser.run.export``
 on ``data.out/test.jsonl`` into ``runs/<name>``, and ``report`` reads that run and the parser's
-run directory. A config given as a dict (:func:`~ltl_torchrl.cli.stages.run_stage`) may leave
-that wiring out: :func:`stage_configs` fills in what is unset the same way.
-``parser.skip_if_checkpoint`` (the pipeline's own key) reuses an existing ``parser.run.export``
-instead of training; ``configs/pipeline.yaml`` trains (IML + generator from the demonstrations,
-within ``parser.run.max_minutes``), resuming its run directory if a previous run was
-interrupted.
+run directory. The YAML is that wiring's one source: a config given as a dict
+(:func:`~ltl_torchrl.cli.stages.run_stage`) is not composed and wires its sections itself (an
+unset key takes its section schema's default).
+``parser.skip_if_checkpoint`` (the pipeline's own key, default false: :class:`Config`) reuses an
+existing ``parser.run.export`` instead of training; ``configs/pipeline.yaml`` trains (IML +
+generator from the demonstrations, within ``parser.run.max_minutes``), resuming its run
+directory if a previous run was interrupted.
 """
 
 from __future__ import annotations
@@ -35,7 +36,6 @@ from ltl_torchrl.trainer.common import (
     repo_path,
     require_file,
     run_dir,
-    run_tag,
     save_config,
     setup,
     validate,
@@ -96,36 +96,21 @@ class ReportConfig:
 class Config:
     """The ``pipeline`` stage (``configs/pipeline.yaml``)."""
 
-    name: str = "pipeline"  # eval + report go to <root>/<name>
+    name: str = "pipeline"  # eval + report go to <root>/<name> (configs/pipeline.yaml wires it)
     root: str = "runs"
     data: dict[str, Any] = field(default_factory=dict)
-    parser: dict[str, Any] = field(default_factory=dict)
+    # the parser stage's section plus the pipeline's own key (true: reuse parser.run.export)
+    parser: dict[str, Any] = field(default_factory=lambda: {"skip_if_checkpoint": False})
     eval: dict[str, Any] = field(default_factory=dict)
     report: dict[str, Any] = field(default_factory=dict)
 
 
 def stage_configs(cfg: Config) -> tuple[dict, dict, bool, dict, dict]:
-    """``(data, parser, skip_if_checkpoint, eval, report)`` section dicts, the wiring that a
-    dict config leaves unset filled in (``configs/pipeline.yaml`` sets it by interpolation)."""
-    data = copy.deepcopy(cfg.data)
-    parser = copy.deepcopy(cfg.parser)
-    skip = bool(parser.pop("skip_if_checkpoint", True))
-    data.setdefault("out", "data/machine")
-    method = parser.setdefault("method", "supervised")
-    parser.setdefault("data", {}).setdefault("dir", data["out"])
-    prun = parser.setdefault("run", {})
-    prun.setdefault("root", "runs")
-    tag = run_tag(method, parser.get("model", {}).get("generator", True))
-    prun.setdefault("name", f"parser-{tag}")
-    prun.setdefault("export", f"checkpoints/parser-{tag}.pt")
-    ev = copy.deepcopy(cfg.eval)
-    ev.setdefault("checkpoint", prun["export"])
-    ev.setdefault("split", str(Path(data["out"]) / "test.jsonl"))
-    ev.setdefault("run", {}).setdefault("root", cfg.root)
-    ev["run"].setdefault("name", cfg.name)
-    rep = copy.deepcopy(cfg.report)
-    rep.setdefault("parser_run", str(Path(prun["root"]) / prun["name"]))
-    rep.setdefault("run", {}).update(ev["run"])
+    """``(data, parser, skip_if_checkpoint, eval, report)``: copies of the sections as given,
+    the pipeline's own key taken out of ``parser``; nothing is filled in (one source per
+    setting: the YAML's wiring and the schemas' defaults)."""
+    data, parser, ev, rep = copy.deepcopy((cfg.data, cfg.parser, cfg.eval, cfg.report))
+    skip = bool(parser.pop("skip_if_checkpoint"))
     return data, parser, skip, ev, rep
 
 
@@ -181,7 +166,7 @@ def run(cfg: Config) -> dict:
     """Run the four steps; prints and returns the summary (table + report path)."""
     data, parser, skip, ev, rep = stage_configs(cfg)
     # every section against its schema before the first step runs (typos fail in seconds)
-    data_cfg, _, ev_cfg, rep_cfg = (validate(c, schema(s), s) for s, c in (
+    data_cfg, parser_cfg, ev_cfg, rep_cfg = (validate(c, schema(s), s) for s, c in (
         ("data", data), ("parser", parser), ("eval", ev), ("report", rep)))
     times: dict[str, float] = {}
 
@@ -193,7 +178,7 @@ def run(cfg: Config) -> dict:
         return out
 
     timed("data", make_data, data_cfg)
-    export = repo_path(parser["run"]["export"])
+    export = repo_path(parser_cfg.run.export)
     if skip and export.is_file():
         print(f"\n=== pipeline: parser === reusing {export} "
               "(parser.skip_if_checkpoint=false trains it)", flush=True)

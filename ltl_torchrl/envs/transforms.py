@@ -36,7 +36,8 @@ class RewardShaping(Transform):
 
     It reads the ``dfa_state`` and the ``("world", "inventory"/"distance")`` entries of the
     tensordicts before and after each step, and the subgoal rows of the base env's transition
-    table (``env.table``, whose abstract search it switches on). Any batch shape works.
+    table (``env.table``, whose abstract search it switches on; cached at each reset, so a step
+    only indexes its tensors). Any batch shape works.
 
     Args:
         coefficient: ``c`` (the ``env.shaping`` config value).
@@ -70,6 +71,11 @@ class RewardShaping(Transform):
         self.gamma = float(gamma)
         self.world = bool(world)
         self.form = form
+        self._table: TransitionTable | None = None  # the parent's table(), cached by _reset
+
+    def set_container(self, container) -> None:
+        super().set_container(container)
+        self._table = None  # a new parent: its table is fetched again
 
     def table(self) -> TransitionTable:
         """The transition table of the base env, with its subgoal rows switched on."""
@@ -82,11 +88,12 @@ class RewardShaping(Transform):
         table.enable_potentials()
         return table
 
-    def potential(self, tensordict: TensorDictBase, table: TransitionTable | None = None
-                  ) -> Tensor:
+    def potential(self, tensordict: TensorDictBase) -> Tensor:
         """``Φ [n]`` float32 of the flattened rows of ``tensordict`` (its ``dfa_state`` and
         ``("world", "inventory"/"distance")`` entries)."""
-        table = self.table() if table is None else table
+        if self._table is None:  # no reset since the transform got its parent
+            self._table = self.table()
+        table = self._table  # its subgoals/targets are read now: steps may grow them
         state = tensordict.get("dfa_state").reshape(-1)
         inventory = tensordict.get(("world", "inventory")).reshape(state.shape[0], -1)
         distance = tensordict.get(("world", "distance")).reshape(state.shape[0], -1)
@@ -101,7 +108,7 @@ class RewardShaping(Transform):
     # ------------------------------------------------------------------ env hooks
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
                ) -> TensorDictBase:
-        self.table()  # the subgoal rows exist before the first step
+        self._table = self.table()  # the subgoal rows exist before the first step
         reward = self.parent.full_reward_spec[self.in_keys[0]]
         shape = (*tensordict_reset.batch_size, *reward.shape[len(self.parent.batch_size):])
         tensordict_reset.set(self.out_keys[1], torch.zeros(shape, dtype=reward.dtype,
@@ -110,11 +117,10 @@ class RewardShaping(Transform):
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase
               ) -> TensorDictBase:
-        table = self.table()
         reward = next_tensordict.get(self.in_keys[0])
         done = next_tensordict.get("done").reshape(-1)
-        before = self.potential(tensordict, table)
-        after = torch.where(done, 0.0, self.potential(next_tensordict, table))
+        before = self.potential(tensordict)
+        after = torch.where(done, 0.0, self.potential(next_tensordict))
         shaped = reward.reshape(-1) + self.gamma * after - before
         next_tensordict.set(self.out_keys[1], reward)
         next_tensordict.set(self.out_keys[0], shaped.reshape(reward.shape))

@@ -23,6 +23,10 @@ class Encoded(NamedTuple):
         return Encoded(self.memory.repeat_interleave(k, 0), self.mask.repeat_interleave(k, 0),
                        self.final.repeat_interleave(k, 1))
 
+    def index(self, rows: Tensor) -> Encoded:
+        """The rows ``rows`` (``[N] -> [len(rows)]``, repeats allowed)."""
+        return Encoded(self.memory[rows], self.mask[rows], self.final[:, rows])
+
 
 class Encoder(nn.Module):
     """``tokens [N, T], lengths [N] -> Encoded``: embeddings, then an LSTM over the words.

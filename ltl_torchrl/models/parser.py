@@ -276,6 +276,36 @@ class Parser(WordModelCheckpoint, nn.Module):
         return ids.gather(1, index[..., None].expand_as(ids)), scores.gather(1, index)
 
     @torch.no_grad()
+    def nbest(self, sentences: Sequence[str], mode: str = "beam", width: int = 10,
+              named: bool = True, batch_size: int = 256) -> list[list[tuple[Formula, float]]]:
+        """Each sentence's candidates ``(formula, log p(z | x))``, best first, in eval mode:
+        the beam of ``width`` (``named``: :meth:`named_first`) or the greedy parse."""
+        was = self.training
+        self.eval()
+        out = []
+        try:
+            for i in range(0, len(sentences), batch_size):
+                batch = list(sentences[i: i + batch_size])
+                enc = self.encode(*self.tokenize(batch))
+                if mode == "greedy":
+                    dec = self.greedy(enc)
+                    ids, scores = dec.tokens[:, None], dec.log_prob[:, None]
+                elif mode == "beam":
+                    ids, scores = self.beam(enc, width=width)
+                    if named:
+                        ids, scores = self.named_first(batch, ids, scores)
+                else:
+                    raise ValueError(f"unknown decoding mode {mode!r} (beam, greedy)")
+                out += [[(self.formulas.decode(t), s) for t, s in zip(row, row_scores,
+                                                                      strict=True)
+                         if s > -math.inf] for row, row_scores in zip(ids.tolist(),
+                                                                     scores.tolist(),
+                                                                     strict=True)]
+        finally:
+            self.train(was)
+        return out
+
+    @torch.no_grad()
     def parse(self, sentences: Sequence[str], mode: str = "beam", width: int = 10,
               max_len: int | None = None, batch_size: int = 256, length_penalty: float = 0.0,
               coverage: float = 0.0) -> list[Formula]:

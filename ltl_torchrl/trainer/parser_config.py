@@ -73,6 +73,10 @@ class WeakConfig:
     #                 reward's factors and the describer when on (0: off)
     beam: int = 0  # iml: after each exploration round from epoch 2 on, the parser's beam of
     #                this width over every command is rewarded and offered to the memory (0: off)
+    rerank: int = 0  # iml: from epoch 2 on, the parser's log p(z | x) picks this many of each
+    #                command's `rerank_pool` smallest mined formulas over its named atoms (not
+    #                in the memory), rewarded and offered to the memory (0: off)
+    rerank_pool: int = 128  # iml rerank: mined formulas per command the parser ranks
     mine: int = 0  # iml: mined formulas per command offered to the memory before the first
     #                fit (ltl/mining.py; 0: off)
     mine_terms: int = 3  # iml: most temporal terms in a mined formula (1..3)

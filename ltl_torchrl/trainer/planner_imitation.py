@@ -3,9 +3,9 @@ cached oracle demonstrations (optionally relabelled by the window expert), then 
 over the planner's own executions.
 
 Batches come from TorchRL replay buffers: an imitation epoch is one iteration of a buffer of the
-demonstrations and labelled executions (:func:`imitation_buffer`), a DAgger round's tasks one
-sample without replacement of the demonstrations; each is drawn from a generator seeded by the
-epoch or the round, so that a resumed run draws the same.
+demonstrations and labelled executions (:func:`imitation_buffer`); a DAgger round's tasks are a
+random permutation's first ``dagger.episodes`` demonstrations. Each is drawn from a generator
+seeded by the epoch or the round, so that a resumed run draws the same.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from typing import Any
 import torch
 from tensordict import TensorDict
 from torch import Tensor
-from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
+from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.data.replay_buffers import Sampler
 
 from ltl_torchrl.data.product import TransitionCache
@@ -66,10 +66,16 @@ def demo_buffer(cfg: Config, directory: Path) -> ReplayBuffer:
     """The oracle demonstrations (``oracle_demos``) in a replay buffer that samples
     ``imitation.batch_size`` of them at a time (the RL stage's behaviour-cloning term); the
     sampling draws from torch's RNG, which a checkpoint restores."""
-    demos = oracle_demos(cfg, directory)
-    buffer = ReplayBuffer(storage=LazyTensorStorage(len(demos)),
-                          batch_size=cfg.imitation.batch_size)
-    buffer.extend(demos.exclude("formula_text"))  # as imitation_buffer
+    return _rows_buffer(oracle_demos(cfg, directory), cfg.imitation.batch_size)
+
+
+def _rows_buffer(data: TensorDict, batch_size: int, sampler: Sampler | None = None
+                ) -> ReplayBuffer:
+    """``data`` in a replay buffer of its size (``sampler=None``: torchrl's RandomSampler),
+    without the ``formula_text`` no loss reads (strings are slow to store: ~6 s per 20k rows)."""
+    buffer = ReplayBuffer(storage=LazyTensorStorage(len(data)), sampler=sampler,
+                          batch_size=batch_size)
+    buffer.extend(data.exclude("formula_text"))
     return buffer
 
 
@@ -123,12 +129,8 @@ class LengthBatchSampler(Sampler):
 def imitation_buffer(data: TensorDict, batch_size: int) -> ReplayBuffer:
     """``data`` (demonstrations and labelled executions) in a replay buffer whose iteration is
     one imitation epoch: every row once, in batches of about ``batch_size`` rows of similar
-    length (:class:`LengthBatchSampler`). The ``formula_text`` the loss does not read stays out
-    (strings are slow to store: ~6 s per 20k rows)."""
-    buffer = ReplayBuffer(storage=LazyTensorStorage(len(data)),
-                          sampler=LengthBatchSampler(data["length"]), batch_size=batch_size)
-    buffer.extend(data.exclude("formula_text"))
-    return buffer
+    length (:class:`LengthBatchSampler`); stored by :func:`_rows_buffer`."""
+    return _rows_buffer(data, batch_size, LengthBatchSampler(data["length"]))
 
 
 def relabelled_demos(cfg: Config, demos: TensorDict, directory: Path,
@@ -196,11 +198,8 @@ def dagger_round(cfg: Config, net: CompositionalPlanner, demos: TensorDict,
                  done: TensorDict | None, round_: int, path: Path) -> TensorDict:
     """``done`` (the labelled executions of earlier rounds) plus those of round ``round_``,
     saved to ``path`` (rows of later rounds, left by an interrupted run, are dropped first)."""
-    pool = ReplayBuffer(storage=LazyTensorStorage(len(demos)),  # the demonstrations' rows
-                        sampler=SamplerWithoutReplacement(), batch_size=cfg.dagger.episodes,
-                        generator=torch.Generator().manual_seed(cfg.seed + 6007 * (round_ + 1)))
-    pool.extend(torch.arange(len(demos)))
-    tasks = demos[pool.sample()]  # dagger.episodes demonstrations, each at most once
+    gen = torch.Generator().manual_seed(cfg.seed + 6007 * (round_ + 1))
+    tasks = demos[torch.randperm(len(demos), generator=gen)[:cfg.dagger.episodes]]  # no repeats
     t0 = time.perf_counter()
     rows = dagger_rows(net, tasks, cfg.dagger.greedy, seed=cfg.seed + round_,
                        horizon=cfg.env.horizon, expert=cfg.dagger.expert,

@@ -67,7 +67,7 @@ from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv
 from ltl_torchrl.losses import SupervisedLoss
 from ltl_torchrl.losses.iml import DescriberLoss, PseudoGold, edit_round
 from ltl_torchrl.losses.reinforce import ParserReinforce
-from ltl_torchrl.ltl import neighbours
+from ltl_torchrl.ltl import Formula, neighbours
 from ltl_torchrl.ltl.mining import touched_atoms
 from ltl_torchrl.models import (
     CompositionalPlanner,
@@ -99,7 +99,9 @@ from ltl_torchrl.trainer.weak_memory import (
     fit_lexicon,
     lexicon_prior,
     mine_round,
+    named_pools,
     prior_rank,
+    rerank_round,
 )
 from ltl_torchrl.trainer.weak_workers import collector_workers, parse_envs
 
@@ -206,7 +208,8 @@ def train(cfg: Config) -> dict:
         parser.atom_names = atom_names(words, [touched_atoms(t) for t in rewards.traces])
         print(f"atom names: {len(parser.atom_names)} words name an atom", flush=True)
     named_sets = [named(x, parser.atom_names) for x in words]  # empty without names
-    tokens, lengths = (t.cpu() for t in parser.tokenize([c.sentence for c in train_cmds]))
+    sentences = [c.sentence for c in train_cmds]
+    tokens, lengths = (t.cpu() for t in parser.tokenize(sentences))
     ids = [t[:n].tolist() for t, n in zip(tokens, lengths.tolist(), strict=True)]
     env = ParseEnv(ids, rewards, vocab=parser.formulas, max_len=cfg.model.max_len,
                    batch_size=[w.commands, w.samples], seed=cfg.seed)  # workers: decodes only
@@ -259,6 +262,8 @@ def train(cfg: Config) -> dict:
                              joins=[op for op in ("|", "&") if op in parser.formulas.index],
                              max_size=cfg.model.max_len, wraps=list(w.wraps))
 
+    pools: list[list[Formula]] = []  # named_pools, mined when first needed (and on resume)
+
     def train_epoch(epoch: int, optim) -> dict[str, float]:
         s = schedule(cfg, epoch)
         sampler.set_schedule(epsilon=s["epsilon"], budget=int(s["budget"]))
@@ -305,11 +310,18 @@ def train(cfg: Config) -> dict:
                 sums["describe_s"] = time.monotonic() - t0
             if w.mine and epoch == 0:  # before the first fit: the mined formulas
                 t0 = time.monotonic()
-                add(mine_round(memory, rewards, cfg, named_sets, rank), 1)
+                pools[:] = pools or named_pools(rewards, cfg, named_sets)
+                add(mine_round(memory, rewards, cfg, pools, rank), 1)
                 sums["mine_s"] = time.monotonic() - t0
+            if w.rerank and epoch > 0:  # the fitted parser picks among the mined formulas
+                t0 = time.monotonic()
+                pools[:] = pools or named_pools(rewards, cfg, named_sets)
+                add(rerank_round(memory, rewards, parser, tokens, lengths, pools, w.rerank,
+                                 rank), 1)
+                sums["rerank_s"] = time.monotonic() - t0
             if w.beam and epoch > 0:  # what the fitted parser reads into each command
                 t0 = time.monotonic()
-                add(beam_round(memory, rewards, parser, tokens, lengths, w.beam, rank), 1)
+                add(beam_round(memory, rewards, parser, sentences, w.beam, rank), 1)
                 sums["beam_s"] = time.monotonic() - t0
             if w.edits:
                 t0 = time.monotonic()

@@ -61,6 +61,12 @@ def check(cfg: Config) -> None:
     if w.beam > 0 and cfg.method != "iml":
         raise ConfigError("weak.beam > 0 offers the parser's beam to the IML memory: it needs "
                           "method=iml")
+    if w.rerank < 0 or w.rerank_pool < 1:
+        raise ConfigError(f"weak.rerank must be >= 0 and weak.rerank_pool >= 1, got {w.rerank} "
+                          f"and {w.rerank_pool}")
+    if w.rerank > 0 and not (w.mine > 0 and w.named_atoms):
+        raise ConfigError("weak.rerank > 0 ranks the formulas mined over the named atoms: it "
+                          "needs weak.mine > 0 and weak.named_atoms=true")
     if w.edits > 0 and cfg.method != "iml":
         raise ConfigError("weak.edits > 0 searches around the IML memory: it needs method=iml")
     unknown = sorted(set(w.wraps) - {"F", "G", "X", "!"})

@@ -4,7 +4,6 @@ word-alignment lexicon to ``log R``."""
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import torch
@@ -42,22 +41,35 @@ def describer_prior(describer: Describer, vocab: Vocabulary, tokens: torch.Tenso
     return prior
 
 
+def named_pools(rewards: FormulaRewards, cfg: Config, named_sets: Sequence[Sequence[str]]
+                ) -> list[list[Formula]]:
+    """Per command, the smallest mined formulas (``ltl.mine``) over the atoms its words name
+    (``named_sets[c]``, from ``atom_names``) that use all of them: ``weak.mine`` of them, or
+    ``weak.rerank_pool`` when the parser reranks them (:func:`rerank_round`)."""
+    w = cfg.weak
+    limit = max(w.mine, w.rerank_pool if w.rerank else 0)
+    return [mine(traces, atoms, cover=True, limit=limit, **mine_options(cfg)) if atoms else []
+            for traces, atoms in zip(rewards.traces, named_sets, strict=True)]
+
+
+def mine_options(cfg: Config) -> dict:
+    """The hypothesis space of ``ltl.mine`` that ``weak.*`` sets."""
+    return dict(max_terms=cfg.weak.mine_terms, max_size=cfg.model.max_len,
+                constructions=cfg.weak.mine_constructions)
+
+
 def mine_round(memory: PseudoGold, rewards: FormulaRewards, cfg: Config,
-               named_sets: Sequence[Sequence[str]], rank=None) -> dict[str, float]:
+               pools: Sequence[Sequence[Formula]], rank=None) -> dict[str, float]:
     """Offer every command's ``weak.mine`` smallest mined formulas (``ltl.mine``: first
     satisfied at the end of each of its demonstrations) to the memory, rewarded; first, the
-    ``weak.mine`` smallest over the atoms its words name (``named_sets[c]``, from
-    ``atom_names``) that use all of them (a full memory admits a tie in reward first come,
-    first kept). Counts for the logs."""
-    w = cfg.weak
-    options = dict(max_terms=w.mine_terms, limit=w.mine, max_size=cfg.model.max_len,
-                   constructions=w.mine_constructions)
+    ``weak.mine`` smallest over its named atoms (``pools[c]``, :func:`named_pools`; a full
+    memory admits a tie in reward first come, first kept). Counts for the logs."""
     cs: list[int] = []
     fs: list[Formula] = []
     for c, traces in enumerate(rewards.traces):
-        atoms = named_sets[c]
-        found = mine(traces, atoms, cover=True, **options) if atoms else []
-        found += [f for f in mine(traces, **options) if f not in found]
+        found = list(pools[c][: cfg.weak.mine])
+        found += [f for f in mine(traces, limit=cfg.weak.mine, **mine_options(cfg))
+                  if f not in found]
         cs += [c] * len(found)
         fs += found
     print(f"mining: {len(fs)} formulas for {len(rewards.traces)} commands, scoring them",
@@ -67,31 +79,53 @@ def mine_round(memory: PseudoGold, rewards: FormulaRewards, cfg: Config,
 
 
 @torch.no_grad()
-def beam_round(memory: PseudoGold, rewards: FormulaRewards, parser: Parser, tokens: torch.Tensor,
-               lengths: torch.Tensor, width: int, rank=None, batch_size: int = 128
-               ) -> dict[str, float]:
+def rerank_round(memory: PseudoGold, rewards: FormulaRewards, parser: Parser,
+                 tokens: torch.Tensor, lengths: torch.Tensor,
+                 pools: Sequence[Sequence[Formula]], k: int, rank=None, chunk: int = 4096
+                 ) -> dict[str, float]:
+    """Offer each command the ``k`` formulas of its mined pool (:func:`named_pools`) that the
+    parser finds likeliest, ``log p(z | x)``, among those not in its memory, rewarded: the
+    parser reads a long command the way it learned to read the short ones, and the pool holds
+    only formulas the demonstrations end at (docs/spec.md §5.6 "Parser-ranked mining"). A
+    formula that ties a kept one's reward replaces it when the rank scores it higher. Counts
+    for the logs."""
+    cs = [c for c, pool in enumerate(pools) for f in pool if f not in memory.memory.get(c, {})]
+    fs = [f for c, pool in enumerate(pools) for f in pool if f not in memory.memory.get(c, {})]
+    if not fs:
+        return {"reranked": 0.0, "rerank_added": 0.0}
+    was = parser.training
+    parser.eval()
+    try:
+        enc = parser.encode(tokens[:, : int(lengths.max())].to(parser.device),
+                            lengths.to(parser.device))
+        logp = torch.cat([parser.formula_log_prob(
+            enc.index(torch.tensor(cs[i: i + chunk], device=parser.device)),
+            torch.as_tensor(parser.formulas.encode_batch(fs[i: i + chunk],
+                                                        parser.config.max_len + 1),
+                            device=parser.device)).cpu()
+            for i in range(0, len(fs), chunk)])
+    finally:
+        parser.train(was)
+    best: dict[int, list[tuple[float, int]]] = {}
+    for i, (c, lp) in enumerate(zip(cs, logp.tolist(), strict=True)):
+        best.setdefault(c, []).append((-lp, i))
+    pick = sorted(i for rows in best.values() for _, i in sorted(rows)[:k])
+    cs, fs = [cs[i] for i in pick], [fs[i] for i in pick]
+    added = memory.update(cs, fs, rewards(cs, fs), rank, ties=True)
+    return {"reranked": float(len(fs)), "rerank_added": float(added)}
+
+
+def beam_round(memory: PseudoGold, rewards: FormulaRewards, parser: Parser,
+               sentences: Sequence[str], width: int, rank=None) -> dict[str, float]:
     """Offer the ``width`` formulas of the parser's beam over every command to the memory,
     rewarded: what the parser learned from the commands it reads well, proposed for the long
     ones that sampling and mining rarely reach (docs/spec.md §5.6); a formula that ties the
     reward of one the memory holds replaces it when the rank scores it higher. Counts for the
     logs."""
-    was = parser.training
-    parser.eval()
-    cs: list[int] = []
-    fs: list[Formula] = []
-    try:
-        for i in range(0, len(tokens), batch_size):
-            n = lengths[i: i + batch_size]
-            enc = parser.encode(tokens[i: i + batch_size, : int(n.max())].to(parser.device), n)
-            ids, scores = parser.beam(enc, width=width)
-            for k, (row, row_scores) in enumerate(zip(ids.tolist(), scores.tolist(),
-                                                      strict=True)):
-                for t, s in zip(row, row_scores, strict=True):
-                    if s > -math.inf:
-                        cs.append(i + k)
-                        fs.append(parser.formulas.decode(t))
-    finally:
-        parser.train(was)
+    cs, fs = [], []
+    for c, nbest in enumerate(parser.nbest(sentences, width=width, named=False)):
+        cs += [c] * len(nbest)
+        fs += [f for f, _ in nbest]
     added = memory.update(cs, fs, rewards(cs, fs), rank, ties=True) if fs else 0
     return {"beamed": float(len(fs)), "beam_added": float(added)}
 

@@ -205,6 +205,18 @@ def test_the_pipeline_wires_its_stages_by_interpolation():
     assert (rl.method, rl.weak.reward, rl.model.dec_hidden) == ("reinforce", "planner", 128)
 
 
+def test_the_pipeline_fills_in_no_setting_of_its_own():
+    """``stage_configs`` passes the sections on as given: the wiring is the YAML's, the defaults
+    the schemas' (``parser.skip_if_checkpoint``'s: the pipeline schema's), none restated in
+    Python."""
+    cfg = validate({"data": {"seed": 1}, "parser": {"method": "iml"}}, schema("pipeline"),
+                   "pipeline")
+    assert pipeline.stage_configs(cfg) == ({"seed": 1}, {"method": "iml"}, False, {}, {})
+    raw = compose("pipeline")
+    raw.pop("stage")
+    assert pipeline.stage_configs(validate(raw, schema("pipeline"), "pipeline"))[2] is False
+
+
 def test_help_lists_the_config_groups():
     proc = subprocess.run([sys.executable, "-m", "ltl_torchrl.trainer", "--help"],
                           capture_output=True, text=True, timeout=300, cwd=REPO_ROOT)

@@ -19,17 +19,20 @@ TINY = dict(emb_dim=16, enc_hidden=32, dec_hidden=64, dec_emb=16, attn_dim=32, g
             dropout=0.0)
 
 
-def pipeline_cfg(tmp, planner):
+def pipeline_cfg(tmp, planner, name="tiny"):
+    """A dict config: no YAML composes it, so it wires its sections itself."""
+    runs, data = str(tmp / "runs"), str(tmp / "data")
     return {
-        "name": "tiny", "root": str(tmp / "runs"),
-        "data": {"out": str(tmp / "data"), "num_commands": 20, "demos": 1, "seed": 0},
+        "data": {"out": data, "num_commands": 20, "demos": 1, "seed": 0},
         "parser": {"method": "supervised", "skip_if_checkpoint": True, "model": TINY,
                    "optim": {"epochs": 2, "batch_size": 8, "lr": 1e-2},
-                   "run": {"root": str(tmp / "runs"), "name": "parser",
-                           "export": str(tmp / "parser.pt")},
+                   "data": {"dir": data},
+                   "run": {"root": runs, "name": "parser", "export": str(tmp / "parser.pt")},
                    "logger": {"wandb": False}},
-        "eval": {"planner": str(planner), "beam": 2},
-        "report": {"tracks": 2},
+        "eval": {"planner": str(planner), "beam": 2, "checkpoint": str(tmp / "parser.pt"),
+                 "split": f"{data}/test.jsonl", "run": {"root": runs, "name": name}},
+        "report": {"tracks": 2, "parser_run": f"{runs}/parser",
+                   "run": {"root": runs, "name": name}},
     }
 
 
@@ -66,8 +69,7 @@ def test_eval_and_report_with_a_planner_reuse_the_checkpoint(piped, capsys):
     tmp, _ = piped
     planner = tmp / "planner.pt"
     save_planner(CompositionalPlanner(PlannerConfig()), planner)
-    cfg = pipeline_cfg(tmp, planner)
-    cfg["name"] = "tiny-plan"
+    cfg = pipeline_cfg(tmp, planner, "tiny-plan")
     stamp = (tmp / "parser.pt").stat().st_mtime_ns
     out = run_stage("pipeline", cfg)
     assert (tmp / "parser.pt").stat().st_mtime_ns == stamp  # skip_if_checkpoint: no retraining
@@ -129,9 +131,9 @@ def test_a_missing_split_stops_the_pipeline_at_its_eval_step(piped, tmp_path):
     """Through the pipeline: the data and parser steps reuse what is there, then the eval
     step's missing split is a ConfigError (one `error:` line from the command line)."""
     tmp, _ = piped
-    cfg = pipeline_cfg(tmp, tmp / "no-planner.pt")
+    cfg = pipeline_cfg(tmp, tmp / "no-planner.pt", "tiny-missing")
     missing = tmp_path / "test.jsonl"
-    cfg["name"], cfg["eval"]["split"] = "tiny-missing", str(missing)
+    cfg["eval"]["split"] = str(missing)
     with pytest.raises(ConfigError, match=f"split {missing}"):
         run_stage("pipeline", cfg)
     assert not (tmp / "runs" / "tiny-missing").exists()

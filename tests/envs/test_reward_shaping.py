@@ -194,6 +194,31 @@ def test_a_partial_reset_zeroes_only_the_reset_rows():
     assert (out["world", "steps"][::2] == 0).all()
 
 
+def test_a_reset_with_new_tasks_shapes_as_a_fresh_transform():
+    """The table cached at reset follows new tasks and a new parent: after
+    ``reset(formulas=...)`` the rewards are bit for bit those of a transform built for them."""
+    new = [parse("F (apple & F orange)"), parse("F orange")]
+    env = shaped_env(["F apple"], 1.5, batch_size=[2])
+    env.rollout(10, break_when_any_done=False)  # the old task's states fill the table first
+    fresh = TransformedEnv(CraftTaskEnv(formulas=new, batch_size=[2], seed=0),
+                           RewardShaping(1.5))
+    runs = []
+    for e in (env, fresh):
+        td = e.reset(maps=[HAND_MAP, HAND_MAP], formulas=new)
+        rewards, states = [], [td["dfa_state"]]
+        for a, b in [("up", "down"), ("use", "right"), ("down", "right"), ("down", "use")]:
+            td["action"] = torch.tensor([A[a], A[b]])
+            td = e.step(td)["next"]
+            rewards.append(td["reward"])
+            states.append(td["dfa_state"])
+        runs.append((torch.cat(rewards), torch.stack(states)))
+    assert not torch.equal(runs[0][1], runs[1][1])  # other table rows: the cache is refreshed
+    assert torch.equal(runs[0][0], runs[1][0])
+    moved = TransformedEnv(fresh.base_env, env.transform.clone())  # the clone: env's cache
+    td = fresh.reset(maps=[HAND_MAP, HAND_MAP], formulas=new)  # resets fresh's transform only
+    assert torch.equal(moved.transform.potential(td), fresh.transform.potential(td))
+
+
 # ------------------------------------------------------------------------ the old rewards
 def _local_states(env, data):
     """``[N, T]`` local DFA states of the root and ``next`` rows of ``data``, by running each
