@@ -31,7 +31,7 @@ from ltl_torchrl.losses.a2c import A2CConfig, PlannerA2C
 from ltl_torchrl.models import Parser, ParserConfig, WordVocab, load_planner, make_parser_actor
 from ltl_torchrl.models.planner_modules import make_planner_actor_critic
 from ltl_torchrl.models.sampling import ScheduledActor
-from ltl_torchrl.trainer.planner_utils import EnvConfig, env_factory
+from ltl_torchrl.train.planner.utils import EnvConfig, env_factory
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMANDS, SAMPLES, WORLDS = 64, 16, 32

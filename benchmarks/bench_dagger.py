@@ -32,7 +32,7 @@ from ltl_torchrl.envs.maps import layout_to_maps
 from ltl_torchrl.eval.planner import load_checkpoint_planner
 from ltl_torchrl.ltl import parse
 from ltl_torchrl.models import rollout
-from ltl_torchrl.trainer.planner_utils import EnvConfig, make_demos
+from ltl_torchrl.train.planner.utils import EnvConfig, make_demos
 
 
 def main() -> None:

@@ -21,7 +21,7 @@ import torch
 
 from ltl_torchrl.losses.imitation import PlannerImitation, length_batches
 from ltl_torchrl.models.planner import CompositionalPlanner
-from ltl_torchrl.trainer.planner_utils import EnvConfig, make_demos
+from ltl_torchrl.train.planner.utils import EnvConfig, make_demos
 
 
 def epoch(net: CompositionalPlanner, demos, batches) -> float:

@@ -32,7 +32,7 @@ from torchrl.collectors import Collector
 
 from ltl_torchrl.losses.a2c import LOSS_KEYS, A2CConfig, PlannerA2C
 from ltl_torchrl.models.planner_arch import PlannerConfig
-from ltl_torchrl.trainer.planner_utils import EnvConfig, make_actor_critic, make_env
+from ltl_torchrl.train.planner.utils import EnvConfig, make_actor_critic, make_env
 
 
 def main() -> None:

@@ -8,7 +8,7 @@ defaults:
   - hydra_defaults
   - _pipeline
   - _data@data                                    # ltl_torchrl/cli/pipeline.py: DataConfig
-  - _parser@parser                                # ltl_torchrl/trainer/parser_config.py: Config
+  - _parser@parser                                # ltl_torchrl/train/parser/config.py: Config
   - method@parser: iml
   - weak@parser: rational_lexicon
   - _eval@eval                                    # ltl_torchrl/cli/pipeline.py: EvalConfig

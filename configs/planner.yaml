@@ -1,6 +1,6 @@
 # Planner pretraining (docs/spec.md §4): python -m ltl_torchrl.trainer --config-name planner
 # The recipe of checkpoints/planner-narrow.pt, the first of three stages, is the schema's
-# defaults (ltl_torchrl/trainer/planner_config.py:Recipe, which checks every key; its base
+# defaults (ltl_torchrl/train/planner/config.py:Recipe, which checks every key; its base
 # Config keeps the released code's settings, Kuo et al.; docs/planner.md says why they differ):
 # a memory of the cells seen, 10 epochs of imitation of the oracle, then 8 DAgger rounds taught
 # by the window-limited expert (~2 h on 2 cores). Its runs/planner/dagger.pt then teaches the

@@ -48,8 +48,8 @@ from ltl_torchrl.models.parser import Parser as ParserModel
 from ltl_torchrl.models.planner import CompositionalPlanner
 from ltl_torchrl.models.planner_api import planner_formulas, rollout
 from ltl_torchrl.models.planner_checkpoint import load_planner
-from ltl_torchrl.trainer.checkpoint import CheckpointError, load_checkpoint
-from ltl_torchrl.trainer.common import PACKAGE_DIR
+from ltl_torchrl.train.checkpoint import CheckpointError, load_checkpoint
+from ltl_torchrl.train.common import PACKAGE_DIR
 
 __all__ = ["CHECKPOINTS_ENV", "Execution", "ParseResult", "Parser", "Planner", "find_checkpoint",
            "negation_words", "random_map"]

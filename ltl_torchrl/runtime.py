@@ -3,7 +3,7 @@ module): checkpoint files, run directories and seeding.
 
 Checkpoints. Atomic, checksummed writes, and loads that refuse a corrupted file instead of
 loading changed weights; the models (``load_parser``, ``load_planner``, ``save_planner``) and the
-evaluation code use them without importing the trainer, and ``ltl_torchrl.trainer.checkpoint``
+evaluation code use them without importing ``train``, and ``ltl_torchrl.train.checkpoint``
 re-exports them for the training code. :func:`save_checkpoint` stores the sha256 of the
 payload's contents under ``"sha256"``; :func:`load_checkpoint` (and ``load_parser`` /
 ``load_planner``, through :func:`verify_checksum`) recomputes it. Files saved before checksums
@@ -11,7 +11,7 @@ existed (the released ``checkpoints/``) have none and load as before.
 
 Runs. :func:`repo_path`, :func:`require_file`, :func:`run_dir`, :func:`save_config` and
 :func:`setup` are what a training stage or a pipeline step (the eval and report of
-:mod:`ltl_torchrl.eval.report`) does before it starts; ``ltl_torchrl.trainer.common``
+:mod:`ltl_torchrl.eval.report`) does before it starts; ``ltl_torchrl.train.common``
 re-exports them beside the config validation.
 """
 

@@ -3,7 +3,7 @@
 The imitation loss (:class:`~ltl_torchrl.losses.imitation.PlannerImitation`) and the share of
 states where the planner's top action is the demonstrated one, on ``--n`` demonstrations drawn
 from a run's cached ``demos.pt`` (the training set) and on ``--n`` fresh ones from the same
-sampler (:func:`~ltl_torchrl.trainer.planner_utils.make_demos`, another seed; held-out formulas
+sampler (:func:`~ltl_torchrl.train.planner.utils.make_demos`, another seed; held-out formulas
 are never drawn). A gap says the student is short of data, not of capacity.
 
     OMP_NUM_THREADS=1 .venv/bin/python scripts/imitation_gap.py \
@@ -19,8 +19,8 @@ from tensordict import TensorDict
 
 from ltl_torchrl.losses.imitation import PlannerImitation
 from ltl_torchrl.models.planner_checkpoint import load_planner
-from ltl_torchrl.trainer.checkpoint import load_checkpoint
-from ltl_torchrl.trainer.planner_utils import EnvConfig, make_demos
+from ltl_torchrl.train.checkpoint import load_checkpoint
+from ltl_torchrl.train.planner.utils import EnvConfig, make_demos
 
 
 @torch.no_grad()

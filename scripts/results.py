@@ -44,7 +44,7 @@ from ltl_torchrl.eval.curves import plot_scalars  # noqa: E402
 from ltl_torchrl.eval.metrics import METRICS, format_table  # noqa: E402
 from ltl_torchrl.eval.parser import GOLD, evaluate, load_model  # noqa: E402
 from ltl_torchrl.models import load_planner  # noqa: E402
-from ltl_torchrl.trainer.checkpoint import CheckpointError  # noqa: E402
+from ltl_torchrl.train.checkpoint import CheckpointError  # noqa: E402
 
 #: (row name, checkpoint tag); tag None: Random, a key of ``GOLD``: made from the true formulas.
 ROWS = [("Random", None), ("Supervised", "supervised"), ("RL", "rl"), ("RL+gen", "rl-gen"),

@@ -18,7 +18,7 @@ import torch
 from ltl_torchrl.data.belief import belief_rollout
 from ltl_torchrl.envs.maps import maps_to_layout
 from ltl_torchrl.eval.planner import items_from_split, load_checkpoint_planner
-from ltl_torchrl.trainer.planner_utils import run_episodes, success_table
+from ltl_torchrl.train.planner.utils import run_episodes, success_table
 
 
 def main() -> None:

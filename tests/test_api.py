@@ -17,7 +17,7 @@ from ltl_torchrl.envs import Map
 from ltl_torchrl.ltl import parse
 from ltl_torchrl.models import Parser as ParserModel
 from ltl_torchrl.models import ParserConfig, WordVocab
-from ltl_torchrl.trainer.checkpoint import CheckpointError
+from ltl_torchrl.train.checkpoint import CheckpointError
 
 
 @pytest.mark.parametrize("name", ["ltl_torchrl.api", "ltl_torchrl.envs.render"])

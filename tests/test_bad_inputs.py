@@ -22,7 +22,7 @@ from ltl_torchrl.cli.eval import main as eval_main
 from ltl_torchrl.envs import CraftEnv, CraftTaskEnv, Map
 from ltl_torchrl.ltl import Atom, F, G, accepts, equivalence, equivalent, from_rpn, parse
 from ltl_torchrl.models import CompositionalPlanner, save_planner
-from ltl_torchrl.trainer.checkpoint import load_checkpoint, save_checkpoint
+from ltl_torchrl.train.checkpoint import load_checkpoint, save_checkpoint
 
 REPO = Path(__file__).resolve().parents[1]
 DOC = REPO / "docs" / "bad-inputs.md"

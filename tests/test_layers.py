@@ -2,13 +2,15 @@
 
 Bottom to top: ``runtime`` (checkpoint files, run directories; no other ``ltl_torchrl``
 module), ``ltl``, ``envs``, ``data``, ``models``, ``losses``, ``eval``, ``collectors``,
-``trainer``, ``api`` (the five-minute library), ``cli`` (every command line's logic), then the
-top: the entry points, i.e. every ``__main__`` module (``python -m ltl_torchrl.<x>``), the
-``ltl_torchrl.parse`` shim and the package's own ``__init__``. Every module of the package is
-parsed with :mod:`ast`; every import of an ``ltl_torchrl`` module (absolute or relative, at
-module level or inside a function) is mapped to its layer, and one of a layer above the
-importer's is a violation; so is an import cycle. An entry point is a shim: a few lines that
-call ``ltl_torchrl.cli.<x>.main``.
+``train`` (the training library; its subpackages ``train.planner`` and ``train.parser`` import
+neither each other), ``api`` (the five-minute library), ``cli`` (every command line's logic),
+then the top: the entry points, i.e. every ``__main__`` module (``python -m ltl_torchrl.<x>``),
+the ``ltl_torchrl.parse`` shim, the package's own ``__init__`` and that of the launcher package
+``ltl_torchrl.trainer`` (a docstring only: ``python -m ltl_torchrl.trainer`` runs its
+``__main__``). Every module of the package is parsed with :mod:`ast`; every import of an
+``ltl_torchrl`` module (absolute or relative, at module level or inside a function) is mapped
+to its layer, and one of a layer above the importer's is a violation; so is an import cycle.
+An entry point is a shim: a few lines that call ``ltl_torchrl.cli.<x>.main``.
 """
 
 from __future__ import annotations
@@ -20,19 +22,20 @@ import pytest
 
 PACKAGE = "ltl_torchrl"
 PACKAGE_DIR = Path(__file__).resolve().parents[1] / PACKAGE
-LAYERS = ("runtime", "ltl", "envs", "data", "models", "losses", "eval", "collectors", "trainer",
+LAYERS = ("runtime", "ltl", "envs", "data", "models", "losses", "eval", "collectors", "train",
           "api", "cli", "top")
 RANK = {name: i for i, name in enumerate(LAYERS)}
-#: The entry points besides the ``__main__`` modules: ``python -m ltl_torchrl.parse``'s shim.
-ENTRY_MODULES = {f"{PACKAGE}.parse"}
+#: The entry points besides the ``__main__`` modules: ``python -m ltl_torchrl.parse``'s shim and
+#: the launcher package of ``python -m ltl_torchrl.trainer`` (its ``__init__``).
+LAUNCHER = f"{PACKAGE}.trainer"
+ENTRY_MODULES = {f"{PACKAGE}.parse", LAUNCHER}
+#: Subpackages of one layer that must not import each other.
+SIBLINGS = (f"{PACKAGE}.train.planner", f"{PACKAGE}.train.parser")
 
 #: Known violations, ``(importing module, imported module): reason``. Each entry must still be
 #: a violation (a stale one fails :func:`test_allow_list_is_current`); anything else fails
-#: :func:`test_no_module_imports_a_layer_above_its_own`. The earlier ones (models/parser.py,
-#: models/planner.py and eval/parser.py importing trainer.checkpoint; eval/stage.py and
-#: eval/report.py importing trainer.common; eval/planner.py importing trainer.planner_utils)
-#: were fixed by moving what they need into ltl_torchrl/runtime.py and
-#: ltl_torchrl/models/planner_episodes.py.
+#: :func:`test_no_module_imports_a_layer_above_its_own`. Empty: a lower layer that needs a
+#: file or checkpoint helper takes it from ltl_torchrl/runtime.py.
 ALLOWED: dict[tuple[str, str], str] = {}
 
 
@@ -155,22 +158,49 @@ def test_no_library_module_is_an_entry_point():
     assert not found, f"entry points outside the shims: {found}"
 
 
+def test_the_launcher_package_is_its_entry_point_only():
+    """``ltl_torchrl/trainer/`` holds the ``__main__`` shim and an ``__init__`` that is one
+    docstring (no imports, no re-exports): the training library is ``ltl_torchrl.train``."""
+    launcher = PACKAGE_DIR / "trainer"
+    assert sorted(p.name for p in launcher.glob("*.py")) == ["__init__.py", "__main__.py"]
+    body = ast.parse((launcher / "__init__.py").read_text(encoding="utf-8")).body
+    assert len(body) == 1 and isinstance(body[0], ast.Expr) and isinstance(
+        body[0].value, ast.Constant), "trainer/__init__.py must be a docstring only"
+
+
+def sibling_imports(graph: dict[str, set[str]]) -> list[str]:
+    """``importer -> imported`` for every import between two of :data:`SIBLINGS`."""
+    def sibling(module: str) -> str | None:
+        return next((s for s in SIBLINGS if module == s or module.startswith(s + ".")), None)
+
+    return [f"{m} -> {name}" for m, names in sorted(graph.items()) for name in sorted(names)
+            if sibling(m) and sibling(name) and sibling(m) != sibling(name)]
+
+
+def test_the_planner_and_parser_training_import_neither_each_other():
+    assert sibling_imports(import_graph()) == []
+    assert sibling_imports({f"{PACKAGE}.train.parser.weak": {f"{PACKAGE}.train.planner.utils",
+                                                             f"{PACKAGE}.train.common"}}) == [
+        f"{PACKAGE}.train.parser.weak -> {PACKAGE}.train.planner.utils"]
+
+
 def test_runtime_imports_no_other_layer():
     path = PACKAGE_DIR / "runtime.py"
     assert imported_modules(path.read_text(encoding="utf-8"), f"{PACKAGE}.runtime", False) == []
 
 
 @pytest.mark.parametrize("source, module, expected", [
-    ("from ltl_torchrl.trainer.checkpoint import x", "ltl_torchrl.models.parser",
-     ["ltl_torchrl.trainer.checkpoint"]),
-    ("def f():\n    from ..trainer import common\n", "ltl_torchrl.eval.report",
-     ["ltl_torchrl.trainer.common"]),
+    ("from ltl_torchrl.train.checkpoint import x", "ltl_torchrl.models.parser",
+     ["ltl_torchrl.train.checkpoint"]),
+    ("def f():\n    from ..train import common\n", "ltl_torchrl.eval.report",
+     ["ltl_torchrl.train.common"]),
     ("from . import planner", "ltl_torchrl.models", ["ltl_torchrl.models.planner"]),
     ("from .planner import load_planner", "ltl_torchrl.models", ["ltl_torchrl.models.planner"]),
     ("import ltl_torchrl.runtime as rt\nimport torch", "ltl_torchrl.ltl.formula",
      ["ltl_torchrl.runtime"]),
-    ("from ltl_torchrl import Parser, trainer", "ltl_torchrl.envs.craft",
-     ["ltl_torchrl", "ltl_torchrl.trainer"]),
+    ("from ltl_torchrl import Parser, train", "ltl_torchrl.envs.craft",
+     ["ltl_torchrl", "ltl_torchrl.train"]),
+    ("from ..common import setup", "ltl_torchrl.train.parser.weak", ["ltl_torchrl.train.common"]),
 ])
 def test_imports_are_resolved(source, module, expected):
     is_package = (PACKAGE_DIR.parent / Path(*module.split("."))).is_dir()
@@ -178,23 +208,27 @@ def test_imports_are_resolved(source, module, expected):
 
 
 def test_an_upward_import_is_caught():
-    """The check itself: a lower layer's function-level import of the trainer is upward."""
-    [(_, name)] = imported_modules("def f():\n    from ..trainer.common import setup\n",
+    """The check itself: a lower layer's function-level import of the training library is
+    upward."""
+    [(_, name)] = imported_modules("def f():\n    from ..train.common import setup\n",
                                    "ltl_torchrl.models.planner", False)
     assert RANK[layer_of(name)] > RANK[layer_of("ltl_torchrl.models.planner")]
 
 
 def test_the_layers_at_the_top():
-    """``... → collectors → trainer → api → cli → entry points``: a library layer importing
-    the cli is upward, an entry point importing it is not."""
+    """``... → collectors → train → api → cli → entry points``: a library layer importing
+    the cli is upward, an entry point importing it is not; the launcher package is the top."""
     assert layer_of("ltl_torchrl.cli.pipeline") == "cli"
-    for entry in ("ltl_torchrl.trainer.__main__", "ltl_torchrl.eval.__main__",
-                  "ltl_torchrl.data.__main__", "ltl_torchrl.parse", "ltl_torchrl"):
+    for entry in ("ltl_torchrl.trainer.__main__", "ltl_torchrl.trainer",
+                  "ltl_torchrl.eval.__main__", "ltl_torchrl.data.__main__", "ltl_torchrl.parse",
+                  "ltl_torchrl"):
         assert layer_of(entry) == "top", entry
-    assert RANK["collectors"] < RANK["trainer"] < RANK["api"] < RANK["cli"] < RANK["top"]
+    assert layer_of("ltl_torchrl.train.planner.pretrain") == "train"
+    assert layer_of("ltl_torchrl.train.parser.weak") == "train"
+    assert RANK["collectors"] < RANK["train"] < RANK["api"] < RANK["cli"] < RANK["top"]
     [(_, name)] = imported_modules("from ltl_torchrl.cli.stages import run_stage\n",
-                                   "ltl_torchrl.trainer.parser", False)
-    assert RANK[layer_of(name)] > RANK[layer_of("ltl_torchrl.trainer.parser")]
+                                   "ltl_torchrl.train.parser.stage", False)
+    assert RANK[layer_of(name)] > RANK[layer_of("ltl_torchrl.train.parser.stage")]
 
 
 def test_no_private_name_is_imported_across_modules():

@@ -38,6 +38,10 @@ def installed(tmp_path_factory) -> tuple[Path, dict]:
     (wheel,) = (tmp / "dist").glob("ltl_torchrl-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
     assert "ltl_torchrl/configs/pipeline.yaml" in names
+    assert {"ltl_torchrl/trainer/__main__.py",  # the subpackages too
+            "ltl_torchrl/train/parser/loop.py",
+            "ltl_torchrl/train/planner/pretrain.py",
+            "ltl_torchrl/train/parser/stage.py"} <= set(names)
     # one command per verb: the standalone data / eval / report stages are gone
     assert not {f"ltl_torchrl/configs/{n}.yaml" for n in ("data", "eval", "report")} & set(names)
     (entry_points,) = [n for n in names if n.endswith(".dist-info/entry_points.txt")]

@@ -1,2 +1,2 @@
 # logger=wandb (the default): CSV and wandb offline
-# (ltl_torchrl/trainer/loggers.py:LoggerConfig).
+# (ltl_torchrl/train/loggers.py:LoggerConfig).

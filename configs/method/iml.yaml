@@ -2,7 +2,7 @@
 # method=iml (configs/parser_weak.yaml's): weak supervision by iterative maximum likelihood, from
 # (command, demonstrations) pairs and the reward only. A smaller parser than the supervised one:
 # weak supervision decodes ~20k formulas per epoch on 2 CPU cores. The reward, exploration and
-# memory settings: the `weak` group of ltl_torchrl/trainer/parser_config.py:WeakConfig and weak/.
+# memory settings: the `weak` group of ltl_torchrl/train/parser/config.py:WeakConfig and weak/.
 method: iml
 
 model:

@@ -1,6 +1,6 @@
 # @package _global_
 # method=seq2seq: the end-to-end baseline (sentence -> actions; its sizes: the `seq2seq` group of
-# ltl_torchrl/trainer/parser_config.py:Config).
+# ltl_torchrl/train/parser/config.py:Config).
 method: seq2seq
 run:
   name: parser-seq2seq

@@ -24,8 +24,8 @@ from ltl_torchrl.cli.stages import STAGES, register_configs, run_stage
 from ltl_torchrl.collectors import CollectorError
 from ltl_torchrl.models.glove import GloveMissing
 from ltl_torchrl.models.minilm import MiniLMMissing
-from ltl_torchrl.trainer.checkpoint import CheckpointError
-from ltl_torchrl.trainer.common import CONFIG_DIR, ConfigError
+from ltl_torchrl.train.checkpoint import CheckpointError
+from ltl_torchrl.train.common import CONFIG_DIR, ConfigError
 
 USER_ERRORS = (ConfigError, CheckpointError, CollectorError, GloveMissing, MiniLMMissing,
                ValueError, FileNotFoundError, KeyError)

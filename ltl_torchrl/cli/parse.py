@@ -97,7 +97,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     import torch  # after argparse: --help and usage errors need no torch
 
     from ltl_torchrl.api import Parser
-    from ltl_torchrl.trainer.checkpoint import CheckpointError
+    from ltl_torchrl.train.checkpoint import CheckpointError
 
     torch.set_num_threads(1)
     if hasattr(sys.stdout, "reconfigure"):

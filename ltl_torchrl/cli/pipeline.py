@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from ltl_torchrl.cli.stages import run_stage, schema
-from ltl_torchrl.trainer.common import (
+from ltl_torchrl.train.common import (
     repo_path,
     require_file,
     run_dir,

@@ -22,13 +22,13 @@ from types import ModuleType
 
 from omegaconf import DictConfig, OmegaConf
 
-from ltl_torchrl.trainer.common import CONFIG_DIR, ConfigError, validate
+from ltl_torchrl.train.common import CONFIG_DIR, ConfigError, validate
 
 # Stage -> module. A table of names, not imports: a stage is loaded only when launched (its
 # schema: when the command line starts, register_configs).
 STAGES = {
-    "planner": "ltl_torchrl.trainer.planner",
-    "parser": "ltl_torchrl.trainer.parser",
+    "planner": "ltl_torchrl.train.planner.pretrain",
+    "parser": "ltl_torchrl.train.parser.stage",
     "pipeline": "ltl_torchrl.cli.pipeline",
 }
 
@@ -44,8 +44,8 @@ SECTIONS = {
 # the planner (``Recipe``: its ``Config`` keeps the released code's settings).
 SCHEMAS = {
     **{stage: f"{module}:Config" for stage, module in STAGES.items()},
-    "parser": "ltl_torchrl.trainer.parser_config:Config",
-    "planner": "ltl_torchrl.trainer.planner_config:Recipe",
+    "parser": "ltl_torchrl.train.parser.config:Config",
+    "planner": "ltl_torchrl.train.planner.config:Recipe",
     **SECTIONS,
 }
 

@@ -345,7 +345,7 @@ class ParseEnv(EnvBase):
     def state_dict(self) -> dict:
         """Where the command stream stood before its latest draw — the batch a collector holds
         ready — so that a resumed run loads it, resets its collector and draws that batch
-        again (``trainer.weak``)."""
+        again (``train.parser.weak``)."""
         order, cursor, generator = self._before_draw
         return {"order": order.clone(), "cursor": cursor, "generator": generator.clone()}
 

@@ -17,8 +17,8 @@ that follows; it trains the critic head only (the trunk's embedding is detached 
 a shared-trunk critic term slowed the imitation measurably. States without a label (past an
 execution's end, or from which the formula cannot be satisfied any more) are left out.
 
-Rows are a TensorDict made by :func:`ltl_torchrl.trainer.planner_utils.make_demos` or
-:func:`~ltl_torchrl.trainer.planner_utils.dagger_rows`: ``grid``, ``agent``, ``facing`` (the
+Rows are a TensorDict made by :func:`ltl_torchrl.train.planner.utils.make_demos` or
+:func:`~ltl_torchrl.train.planner.utils.dagger_rows`: ``grid``, ``agent``, ``facing`` (the
 start layout), ``action [N, T]`` (the actions replayed, padded), ``length [N]``,
 ``optimal [N, T, 5]``, ``distance [N, T]`` and the formula's ``"formula"`` tree fields.
 """

@@ -6,7 +6,7 @@ reward (its grounding accepts all the command's demonstrations) enters that comm
 memory, which keeps the ``keep`` best-ranked ones seen so far (MAPO-style: a verified formula
 is never forgotten for a worse one) and trains on the ``size`` best. The rank is the reward,
 or a ``score`` function of it (the describer's ``log R + λ log p(x | z)``,
-``trainer.weak``), which :meth:`PseudoGold.rescore` applies again as its model changes.
+``train.parser.weak``), which :meth:`PseudoGold.rescore` applies again as its model changes.
 Training maximises their likelihood with :class:`~ltl_torchrl.losses.SupervisedLoss` on the
 weighted rows of :meth:`PseudoGold.replay_buffer` (``J = J_IML + α J_GEN``). Weightings
 (``weighting``):

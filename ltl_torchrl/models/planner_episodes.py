@@ -3,7 +3,7 @@ feasible maps they are drawn on, greedy or sampled runs (:func:`~.planner_api.ro
 task env's ``env.rollout``, in batches) and the success table.
 
 What the evaluation CLI (:mod:`ltl_torchrl.eval.planner`) and the training loop's held-out
-evaluation (:mod:`ltl_torchrl.trainer.planner`, through ``trainer.planner_utils``, which
+evaluation (:mod:`ltl_torchrl.train.planner.pretrain`, through ``train.planner.utils``, which
 re-exports them) share, kept in the models layer so that neither imports the other. Maps are
 drawn by the docs/spec.md §2.5 rules; an item is kept only where the BFS oracle
 (:mod:`ltl_torchrl.data.oracle`) finds a demonstration of at least one action, so the oracle's

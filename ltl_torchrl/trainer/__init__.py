@@ -1,0 +1,1 @@
+"""``python -m ltl_torchrl.trainer``: the entry point only (the library: ltl_torchrl.train)."""

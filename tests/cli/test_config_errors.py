@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from ltl_torchrl.cli.stages import run_stage
-from ltl_torchrl.trainer.common import ConfigError
+from ltl_torchrl.train.common import ConfigError
 
 
 @pytest.mark.parametrize(

@@ -18,7 +18,7 @@ from omegaconf import OmegaConf
 
 from ltl_torchrl.cli import pipeline
 from ltl_torchrl.cli.stages import SECTIONS, STAGES, compose, register_configs, schema
-from ltl_torchrl.trainer.common import CONFIG_DIR, REPO_ROOT, validate
+from ltl_torchrl.train.common import CONFIG_DIR, REPO_ROOT, validate
 
 CONFIGS = Path(CONFIG_DIR)
 NAMES = sorted(p.stem for p in CONFIGS.glob("*.yaml") if p.stem != "hydra_defaults")
@@ -69,7 +69,7 @@ def test_a_stage_file_is_its_schemas_defaults(stage):
 def test_the_planner_schema_defaults_are_the_recipe_of_planner_narrow():
     """The planner schema's defaults are the config recorded beside the committed
     checkpoints/planner-narrow.pt (all but what `recipe_differences` ignores)."""
-    from ltl_torchrl.trainer.planner import recipe_differences
+    from ltl_torchrl.train.planner.pretrain import recipe_differences
 
     cfg = schema("planner")()
     cfg.env.shaping_gamma = cfg.loss.gamma  # resolved at run time, as stored

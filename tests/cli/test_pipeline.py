@@ -13,7 +13,7 @@ from ltl_torchrl.cli.stages import run_stage
 from ltl_torchrl.models import CompositionalPlanner
 from ltl_torchrl.models.planner_arch import PlannerConfig
 from ltl_torchrl.models.planner_checkpoint import save_planner
-from ltl_torchrl.trainer.common import ConfigError
+from ltl_torchrl.train.common import ConfigError
 
 TINY = dict(emb_dim=16, enc_hidden=32, dec_hidden=64, dec_emb=16, attn_dim=32, glove=False,
             dropout=0.0)
@@ -160,7 +160,7 @@ def test_make_reproduce_commands_compose_to_valid_stage_configs():
     import shlex
 
     from ltl_torchrl.cli.stages import stage_module
-    from ltl_torchrl.trainer.common import REPO_ROOT, validate
+    from ltl_torchrl.train.common import REPO_ROOT, validate
 
     text = (REPO_ROOT / "Makefile").read_text().replace("\\\n", " ")
     recipe = text.split("\nreproduce:")[1].split("\n\n")[0]
@@ -200,8 +200,8 @@ def test_planner_yamls_are_the_recipes_of_the_committed_planners(config_name, re
     import json
 
     from ltl_torchrl.cli.stages import stage_module
-    from ltl_torchrl.trainer.common import REPO_ROOT, validate
-    from ltl_torchrl.trainer.planner import recipe_differences
+    from ltl_torchrl.train.common import REPO_ROOT, validate
+    from ltl_torchrl.train.planner.pretrain import recipe_differences
 
     raw = _compose(config_name)
     raw.pop("stage")
@@ -218,7 +218,7 @@ def test_the_planner_rl_yaml_fine_tunes_the_release_into_runs():
     """`--config-name planner_rl`: PPO with the behaviour-cloning term from the released
     planner, failure-weighted classes, exporting under runs/ (never over a release)."""
     from ltl_torchrl.cli.stages import stage_module
-    from ltl_torchrl.trainer.common import validate
+    from ltl_torchrl.train.common import validate
 
     raw = _compose("planner_rl")
     raw.pop("stage")

@@ -24,7 +24,7 @@ from ltl_torchrl.envs.actions import pad_actions
 from ltl_torchrl.envs.layout import sample_layout
 from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.ltl import ACTIONS, accepts, ground, parse
-from ltl_torchrl.trainer.planner_utils import EnvConfig, TrainingFormulas, draw_feasible_maps
+from ltl_torchrl.train.planner.utils import EnvConfig, TrainingFormulas, draw_feasible_maps
 
 
 def tasks(n, seed=0):

@@ -163,7 +163,7 @@ def test_specs_pass_check_env_specs(form):
     task = env.full_observation_spec["task_reward"]
     assert isinstance(task, Unbounded)
     assert (task.shape, task.dtype) == (env.reward_spec.shape, env.reward_spec.dtype)
-    # among other transforms, as the training env (planner_utils.make_env) uses it
+    # among other transforms, as the training env (train/planner/utils.py:make_env) uses it
     env = TransformedEnv(env.base_env, Compose(RewardShaping(0.5, form=form), InitTracker(),
                                                StepCounter()))
     check_env_specs(env)

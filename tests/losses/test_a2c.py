@@ -7,7 +7,7 @@ from torchrl.modules import set_recurrent_mode
 
 from ltl_torchrl.losses import LOSS_KEYS, A2CConfig, PlannerA2C
 from ltl_torchrl.models import CompositionalPlanner, make_planner_actor_critic
-from ltl_torchrl.trainer.planner_utils import EnvConfig, make_env
+from ltl_torchrl.train.planner.utils import EnvConfig, make_env
 
 M = 24
 FORMULAS = ["F apple", "G (apple | tree) & F flag", "F (pear & F house)", "G F orange",

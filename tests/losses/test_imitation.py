@@ -10,7 +10,7 @@ from ltl_torchrl.losses.imitation import IMITATION_KEYS, PlannerImitation, lengt
 from ltl_torchrl.ltl import ACTIONS, parse
 from ltl_torchrl.models import CompositionalPlanner, score
 from ltl_torchrl.models.planner_api import replay_observations, teacher_forced
-from ltl_torchrl.trainer.planner_utils import (
+from ltl_torchrl.train.planner.utils import (
     EnvConfig,
     EvalItem,
     draw_feasible_maps,

@@ -12,8 +12,8 @@ import torch
 
 from ltl_torchrl.losses.imitation import PlannerImitation
 from ltl_torchrl.models import CompositionalPlanner, save_planner
-from ltl_torchrl.trainer.checkpoint import save_checkpoint
-from ltl_torchrl.trainer.planner_utils import EnvConfig, make_demos
+from ltl_torchrl.train.checkpoint import save_checkpoint
+from ltl_torchrl.train.planner.utils import EnvConfig, make_demos
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -1,0 +1,150 @@
+"""How the IML memory of weak supervision is seeded and ranked (``train.parser.weak``): mined and
+beam-searched formulas, and ranks that add ``λ log p(x | z)`` of a describer or of the
+word-alignment lexicon to ``log R``."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+
+from ltl_torchrl.envs.parse_env import FormulaRewards
+from ltl_torchrl.losses.iml import Prior, PseudoGold
+from ltl_torchrl.ltl import Formula, Vocabulary
+from ltl_torchrl.ltl.mining import mine
+from ltl_torchrl.ltl.tokens import PAD
+from ltl_torchrl.models.describer import Describer
+from ltl_torchrl.models.lexicon import Lexicon
+from ltl_torchrl.models.parser import Parser
+from ltl_torchrl.train.parser.config import Config
+
+
+def describer_prior(describer: Describer, vocab: Vocabulary, tokens: torch.Tensor,
+                    max_len: int, chunk: int = 1024) -> Prior:
+    """``prior(commands, formulas)``: ``[N]`` ``log p(x | z)`` under the describer in eval
+    mode; ``tokens`` are the commands' word ids."""
+
+    @torch.no_grad()
+    def prior(commands: list[int], formulas: list[Formula]) -> torch.Tensor:
+        was = describer.training
+        describer.eval()
+        logp = []
+        try:
+            for j in range(0, len(formulas), chunk):
+                z = torch.as_tensor(vocab.encode_batch(formulas[j: j + chunk], max_len + 1))
+                x = tokens[commands[j: j + chunk]]
+                logp.append(describer.log_prob(z, x[:, : int((x != PAD).sum(-1).max())]))
+        finally:
+            describer.train(was)
+        return torch.cat(logp)
+
+    return prior
+
+
+def named_pools(rewards: FormulaRewards, cfg: Config, named_sets: Sequence[Sequence[str]]
+                ) -> list[list[Formula]]:
+    """Per command, the smallest mined formulas (``ltl.mine``) over the atoms its words name
+    (``named_sets[c]``, from ``atom_names``) that use all of them: ``weak.mine`` of them, or
+    ``weak.rerank_pool`` when the parser reranks them (:func:`rerank_round`)."""
+    w = cfg.weak
+    limit = max(w.mine, w.rerank_pool if w.rerank else 0)
+    return [mine(traces, atoms, cover=True, limit=limit, **mine_options(cfg)) if atoms else []
+            for traces, atoms in zip(rewards.traces, named_sets, strict=True)]
+
+
+def mine_options(cfg: Config) -> dict:
+    """The hypothesis space of ``ltl.mine`` that ``weak.*`` sets."""
+    return dict(max_terms=cfg.weak.mine_terms, max_size=cfg.model.max_len,
+                constructions=cfg.weak.mine_constructions)
+
+
+def mine_round(memory: PseudoGold, rewards: FormulaRewards, cfg: Config,
+               pools: Sequence[Sequence[Formula]], rank=None) -> dict[str, float]:
+    """Offer every command's ``weak.mine`` smallest mined formulas (``ltl.mine``: first
+    satisfied at the end of each of its demonstrations) to the memory, rewarded; first, the
+    ``weak.mine`` smallest over its named atoms (``pools[c]``, :func:`named_pools`; a full
+    memory admits a tie in reward first come, first kept). Counts for the logs."""
+    cs: list[int] = []
+    fs: list[Formula] = []
+    for c, traces in enumerate(rewards.traces):
+        found = list(pools[c][: cfg.weak.mine])
+        found += [f for f in mine(traces, limit=cfg.weak.mine, **mine_options(cfg))
+                  if f not in found]
+        cs += [c] * len(found)
+        fs += found
+    print(f"mining: {len(fs)} formulas for {len(rewards.traces)} commands, scoring them",
+          flush=True)
+    added = memory.update(cs, fs, rewards(cs, fs), rank) if fs else 0
+    return {"mined": float(len(fs)), "mine_added": float(added)}
+
+
+@torch.no_grad()
+def rerank_round(memory: PseudoGold, rewards: FormulaRewards, parser: Parser,
+                 tokens: torch.Tensor, lengths: torch.Tensor,
+                 pools: Sequence[Sequence[Formula]], k: int, rank=None, chunk: int = 4096
+                 ) -> dict[str, float]:
+    """Offer each command the ``k`` formulas of its mined pool (:func:`named_pools`) that the
+    parser finds likeliest, ``log p(z | x)``, among those not in its memory, rewarded: the
+    parser reads a long command the way it learned to read the short ones, and the pool holds
+    only formulas the demonstrations end at (docs/spec.md §5.6 "Parser-ranked mining"). A
+    formula that ties a kept one's reward replaces it when the rank scores it higher. Counts
+    for the logs."""
+    cs = [c for c, pool in enumerate(pools) for f in pool if f not in memory.memory.get(c, {})]
+    fs = [f for c, pool in enumerate(pools) for f in pool if f not in memory.memory.get(c, {})]
+    if not fs:
+        return {"reranked": 0.0, "rerank_added": 0.0}
+    was = parser.training
+    parser.eval()
+    try:
+        enc = parser.encode(tokens[:, : int(lengths.max())].to(parser.device),
+                            lengths.to(parser.device))
+        logp = torch.cat([parser.formula_log_prob(
+            enc.index(torch.tensor(cs[i: i + chunk], device=parser.device)),
+            torch.as_tensor(parser.formulas.encode_batch(fs[i: i + chunk],
+                                                        parser.config.max_len + 1),
+                            device=parser.device)).cpu()
+            for i in range(0, len(fs), chunk)])
+    finally:
+        parser.train(was)
+    best: dict[int, list[tuple[float, int]]] = {}
+    for i, (c, lp) in enumerate(zip(cs, logp.tolist(), strict=True)):
+        best.setdefault(c, []).append((-lp, i))
+    pick = sorted(i for rows in best.values() for _, i in sorted(rows)[:k])
+    cs, fs = [cs[i] for i in pick], [fs[i] for i in pick]
+    added = memory.update(cs, fs, rewards(cs, fs), rank, ties=True)
+    return {"reranked": float(len(fs)), "rerank_added": float(added)}
+
+
+def beam_round(memory: PseudoGold, rewards: FormulaRewards, parser: Parser,
+               sentences: Sequence[str], width: int, rank=None) -> dict[str, float]:
+    """Offer the ``width`` formulas of the parser's beam over every command to the memory,
+    rewarded: what the parser learned from the commands it reads well, proposed for the long
+    ones that sampling and mining rarely reach (docs/spec.md §5.6); a formula that ties the
+    reward of one the memory holds replaces it when the rank scores it higher. Counts for the
+    logs."""
+    cs, fs = [], []
+    for c, nbest in enumerate(parser.nbest(sentences, width=width, named=False)):
+        cs += [c] * len(nbest)
+        fs += [f for f, _ in nbest]
+    added = memory.update(cs, fs, rewards(cs, fs), rank, ties=True) if fs else 0
+    return {"beamed": float(len(fs)), "beam_added": float(added)}
+
+
+def prior_rank(prior: Prior, lam: float):
+    """``score(commands, formulas, rewards)`` for :class:`PseudoGold`: ``log R + λ prior`` of
+    accepted formulas (``prior``: :func:`describer_prior` or :func:`lexicon_prior`)."""
+    return lambda commands, formulas, rewards: (torch.tensor(rewards).log()
+                                                + lam * prior(commands, formulas))
+
+
+def lexicon_prior(lexicon: Lexicon, words: Sequence[Sequence[int]]) -> Prior:
+    """``prior(commands, formulas)``: ``[N]`` ``log p(x | z)`` under ``lexicon``; ``words`` are
+    the commands' word ids."""
+    return lambda commands, formulas: lexicon.log_prob([words[c] for c in commands], formulas)
+
+
+def fit_lexicon(lexicon: Lexicon, memory: PseudoGold, words: Sequence[Sequence[int]]) -> None:
+    """EM of ``lexicon`` on the memory: each remembered command means one of the formulas that
+    tie its best reward (``PseudoGold.tied``), words shared across commands decide which."""
+    commands = sorted(memory.memory)
+    lexicon.fit([words[c] for c in commands], [memory.tied(c) for c in commands])

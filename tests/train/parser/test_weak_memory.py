@@ -1,0 +1,59 @@
+"""The beam and rerank rounds of the IML memory: a parser's beam over the training commands,
+and its pick among each command's mined formulas, rewarded, join the memory — accepted formulas
+only, the truth among them when the parser reads it."""
+
+import torch
+
+from ltl_torchrl.data import generate
+from ltl_torchrl.data.demonstrators import RationalScorer
+from ltl_torchrl.envs.parse_env import FormulaRewards, accepts_all
+from ltl_torchrl.losses.iml import PseudoGold
+from ltl_torchrl.ltl import equivalent
+from ltl_torchrl.models import load_parser
+from ltl_torchrl.train.common import REPO_ROOT
+from ltl_torchrl.train.parser.config import Config
+from ltl_torchrl.train.parser.memory import beam_round, named_pools, rerank_round
+
+
+def test_beam_round_offers_the_parsers_accepted_beam_to_the_memory():
+    torch.manual_seed(0)
+    commands = generate(num_commands=30, demos=2, seed=3).splits["train"][:12]
+    parser = load_parser(REPO_ROOT / "checkpoints" / "parser-supervised.pt")
+    demos = [c.demos for c in commands]
+    traces = [[d.trace for d in c.demos] for c in commands]
+    rewards = FormulaRewards(traces, RationalScorer(demos))
+    memory = PseudoGold(size=4, keep=16)
+    parser.train()
+    counts = beam_round(memory, rewards, parser, [c.sentence for c in commands], width=5)
+    assert counts["beamed"] == 5 * len(commands)
+    assert 0 < counts["beam_added"] <= counts["beamed"]
+    for c, slot in memory.memory.items():  # only formulas that accept every demonstration
+        assert all(accepts_all(f, traces[c]) for f in slot)
+    found = sum(any(equivalent(f, commands[c].parsed) for f in memory.memory.get(c, {}))
+                for c in range(len(commands)))
+    assert found >= 0.8 * len(commands)  # the supervised parser's beam holds the truth
+    assert parser.training  # the beam ran in eval mode and gave the mode back
+
+
+def test_rerank_round_lets_the_parser_pick_the_truth_among_the_mined_pool():
+    """The supervised parser ranks each command's pool of mined formulas: its top picks hold
+    the truth wherever the pool does, and the round skips what the memory already holds."""
+    commands = generate(num_commands=30, demos=2, seed=3).splits["train"][:12]
+    parser = load_parser(REPO_ROOT / "checkpoints" / "parser-supervised.pt")
+    traces = [[d.trace for d in c.demos] for c in commands]
+    rewards = FormulaRewards(traces, RationalScorer([c.demos for c in commands]))
+    cfg = Config(method="iml")
+    cfg.weak.mine, cfg.weak.rerank, cfg.weak.rerank_pool = 4, 2, 64
+    pools = named_pools(rewards, cfg, [sorted(c.parsed.atoms()) for c in commands])
+    assert all(len(p) <= 64 for p in pools) and max(len(p) for p in pools) > 4
+    tokens, lengths = parser.tokenize([c.sentence for c in commands])
+    memory = PseudoGold(size=4, keep=8)
+    counts = rerank_round(memory, rewards, parser, tokens, lengths, pools, k=2)
+    assert counts["reranked"] <= 2 * len(commands) and counts["rerank_added"] > 0
+    in_pool = [c for c in range(len(commands))
+               if any(equivalent(f, commands[c].parsed) for f in pools[c])]
+    found = [c for c in in_pool
+             if any(equivalent(f, commands[c].parsed) for f in memory.memory.get(c, {}))]
+    assert len(in_pool) >= 8 and len(found) >= 0.8 * len(in_pool)
+    for c, slot in memory.memory.items():  # only formulas that accept every demonstration
+        assert all(accepts_all(f, traces[c]) for f in slot)
