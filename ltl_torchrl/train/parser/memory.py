@@ -89,10 +89,11 @@ def rerank_round(memory: PseudoGold, rewards: FormulaRewards, parser: Parser,
     only formulas the demonstrations end at (docs/spec.md §5.6 "Parser-ranked mining"). A
     formula that ties a kept one's reward replaces it when the rank scores it higher. Counts
     for the logs."""
-    cs = [c for c, pool in enumerate(pools) for f in pool if f not in memory.memory.get(c, {})]
-    fs = [f for c, pool in enumerate(pools) for f in pool if f not in memory.memory.get(c, {})]
-    if not fs:
+    pairs = [(c, f) for c, pool in enumerate(pools) for f in pool
+             if f not in memory.memory.get(c, {})]
+    if not pairs:
         return {"reranked": 0.0, "rerank_added": 0.0}
+    cs, fs = (list(x) for x in zip(*pairs, strict=True))
     was = parser.training
     parser.eval()
     try:
