@@ -7,6 +7,10 @@
    (acceptance short-circuit, then the planner's likelihood of the k demos) twice: with the
    cache (the second pass is all hits) and with ``cache=False``; rates are (command, formula)
    rewards per second.
+3. Scoring: the sampled formulas' ``log p(z | x)`` by ``Parser.score`` (length-sorted chunks,
+   each cut after its longest formula and sentence: what ``weak.rerank`` ranks its pools with)
+   against ``formula_log_prob`` over the same formulas in insertion order, chunks of 4096;
+   rates are formulas per second, ratio printed, values checked equal.
 
 Uses the parser checkpoint and planner checkpoint when given/present (else fresh models, which
 accept few formulas: the planner is then called rarely), and ``data/machine/train.jsonl``.
@@ -85,6 +89,17 @@ def main() -> None:
           f"({n_batch} in {t_batch:.2f} s)")
     print(f"decode  one at a time:      {r_ref:9.0f} formulas/s "
           f"({args.reference} in {t_ref:.2f} s)   ratio {r_batch / r_ref:.1f}x")
+
+    with torch.no_grad():
+        rows = torch.arange(len(commands)).repeat_interleave(args.k)
+        fast, t_fast = timed(lambda: parser.score(enc, rows, dec.tokens))
+        slow, t_slow = timed(lambda: torch.cat([
+            parser.formula_log_prob(enc.index(rows[i: i + 4096]), dec.tokens[i: i + 4096])
+            for i in range(0, n_batch, 4096)]))
+    assert torch.allclose(fast, slow, atol=1e-3)
+    print(f"score   sorted, trimmed chunks: {n_batch / t_fast:9.0f} formulas/s ({t_fast:.2f} s)")
+    print(f"score   full-width chunks:      {n_batch / t_slow:9.0f} formulas/s ({t_slow:.2f} s)"
+          f"   ratio {t_slow / t_fast:.1f}x")
 
     formulas = [parser.formulas.decode(row) for row in dec.tokens.tolist()]
     cmd_ids = [i // args.k for i in range(n_batch)]

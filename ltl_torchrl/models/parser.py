@@ -34,7 +34,7 @@ from torch import Tensor, nn
 
 from ltl_torchrl.data.grammar import tokenize
 from ltl_torchrl.envs.formula_mask import FormulaMask, FreeMask
-from ltl_torchrl.ltl import Formalism, Formula, Vocabulary
+from ltl_torchrl.ltl import PAD, Formalism, Formula, Vocabulary
 from ltl_torchrl.models.decoder import AttnDecoder, Decoded
 from ltl_torchrl.models.encoder import Encoded, Encoder
 from ltl_torchrl.models.glove import DIM, NAME, GloveMissing, load_glove
@@ -229,6 +229,23 @@ class Parser(WordModelCheckpoint, nn.Module):
                          ) -> Tensor:
         """``[N]`` ``log p(z | x)`` of ``targets [N, L]`` (formula ids, EOS then PAD)."""
         return self.decoder.log_probs(enc, targets, self.mask(max_len)).sum(-1)
+
+    @torch.no_grad()
+    def score(self, enc: Encoded, rows: Tensor, targets: Tensor, chunk: int = 4096) -> Tensor:
+        """``[N]`` ``log p(z | x)`` of ``targets [N, L]`` for sentences ``rows [N]`` of ``enc``,
+        ``chunk`` at a time, sorted by formula then sentence length and each chunk cut after
+        its longest of both: the sums are :meth:`formula_log_prob`'s (teacher forcing stops at
+        EOS, attention ignores padding), at a fraction of the steps."""
+        sizes, words = (targets != PAD).sum(-1), enc.mask.sum(-1)[rows]
+        order = torch.argsort(sizes * (int(words.max()) + 1) + words)
+        out = torch.empty(len(targets), device=targets.device)
+        for i in range(0, len(order), chunk):
+            idx = order[i: i + chunk]
+            sub, t = enc.index(rows[idx]), int(words[idx].max())
+            out[idx] = self.formula_log_prob(Encoded(sub.memory[:, :t], sub.mask[:, :t],
+                                                     sub.final),
+                                             targets[idx, : int(sizes[idx].max())])
+        return out
 
     def sentence_nll(self, enc: Encoded, tokens: Tensor) -> Tensor:
         """``[N]`` generator reconstruction loss ``-log p(x | x)`` (``tokens`` end in EOS)."""

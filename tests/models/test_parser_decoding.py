@@ -109,6 +109,15 @@ def test_sample_and_beam_log_probs_equal_teacher_forcing(parser, enc):
     assert torch.allclose(scores[:, 0], tf, atol=1e-4)
 
 
+def test_score_in_sorted_trimmed_chunks_equals_teacher_forcing(parser, enc):
+    g = torch.Generator().manual_seed(5)
+    rows = torch.randint(len(SENTENCES), (40,), generator=g)
+    dec = parser.sample(enc.index(rows), max_len=parser.config.max_len, generator=g)
+    expected = parser.formula_log_prob(enc.index(rows), dec.tokens)
+    assert len(set((dec.tokens != PAD).sum(-1).tolist())) > 3  # lengths differ: chunks trim
+    assert torch.allclose(parser.score(enc, rows, dec.tokens, chunk=7), expected, atol=1e-4)
+
+
 def test_beam_of_width_one_is_greedy_and_wider_beams_score_no_lower(parser, enc):
     greedy = parser.greedy(enc, 12)
     tokens, scores = parser.beam(enc, 12, width=1)

@@ -67,6 +67,16 @@ def check(cfg: Config) -> None:
     if w.rerank > 0 and not (w.mine > 0 and w.named_atoms):
         raise ConfigError("weak.rerank > 0 ranks the formulas mined over the named atoms: it "
                           "needs weak.mine > 0 and weak.named_atoms=true")
+    if w.compose < 0 or w.compose_from < 1:
+        raise ConfigError(f"weak.compose must be >= 0 and weak.compose_from >= 1, got "
+                          f"{w.compose} and {w.compose_from}")
+    if w.compose > 0 and cfg.method != "iml":
+        raise ConfigError("weak.compose > 0 offers composed formulas to the IML memory: it "
+                          "needs method=iml")
+    if w.compose > 0 and not (w.connectives and all(isinstance(x, str) and x.strip()
+                                                    for x in w.connectives)):
+        raise ConfigError(f"weak.connectives must be a non-empty list of words with "
+                          f"weak.compose > 0, got {list(w.connectives)}")
     if w.edits > 0 and cfg.method != "iml":
         raise ConfigError("weak.edits > 0 searches around the IML memory: it needs method=iml")
     unknown = sorted(set(w.wraps) - {"F", "G", "X", "!"})

@@ -77,6 +77,15 @@ class WeakConfig:
     #                command's `rerank_pool` smallest mined formulas over its named atoms (not
     #                in the memory), rewarded and offered to the memory (0: off)
     rerank_pool: int = 128  # iml rerank: mined formulas per command the parser ranks
+    compose: int = 0  # iml: from epoch 2 on, each command with `compose_from` connectives
+    #                or more cut at one or two of them, every part parsed (this many beam
+    #                readings each), and the parts' readings joined by & and | are rewarded
+    #                and offered to the memory (0: off)
+    compose_from: int = 4  # iml compose: the fewest connectives of a command it composes
+    compose_lexicon: bool = False  # iml compose: the lexicon also learns from the joins
+    #                composition offered (false: it skips them)
+    connectives: list[str] = field(default_factory=lambda: ["and", "or"])  # iml compose:
+    #                the words that may join two clauses
     mine: int = 0  # iml: mined formulas per command offered to the memory before the first
     #                fit (ltl/mining.py; 0: off)
     mine_terms: int = 3  # iml: most temporal terms in a mined formula (1..3)

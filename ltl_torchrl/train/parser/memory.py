@@ -1,18 +1,20 @@
-"""How the IML memory of weak supervision is seeded and ranked (``train.parser.weak``): mined and
-beam-searched formulas, and ranks that add ``λ log p(x | z)`` of a describer or of the
-word-alignment lexicon to ``log R``."""
+"""How the IML memory of weak supervision is seeded and ranked (``train.parser.weak``):
+mined, parser-ranked, clause-composed and beam-searched formulas, and ranks that add
+``λ log p(x | z)`` of a describer or of the word-alignment lexicon to ``log R``."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Sequence, Set
 
 import torch
 
+from ltl_torchrl.data.grammar import tokenize
 from ltl_torchrl.envs.parse_env import FormulaRewards
 from ltl_torchrl.losses.iml import Prior, PseudoGold
 from ltl_torchrl.ltl import Formula, Vocabulary
 from ltl_torchrl.ltl.mining import mine
 from ltl_torchrl.ltl.tokens import PAD
+from ltl_torchrl.models.compose import composed
 from ltl_torchrl.models.describer import Describer
 from ltl_torchrl.models.lexicon import Lexicon
 from ltl_torchrl.models.parser import Parser
@@ -99,12 +101,9 @@ def rerank_round(memory: PseudoGold, rewards: FormulaRewards, parser: Parser,
     try:
         enc = parser.encode(tokens[:, : int(lengths.max())].to(parser.device),
                             lengths.to(parser.device))
-        logp = torch.cat([parser.formula_log_prob(
-            enc.index(torch.tensor(cs[i: i + chunk], device=parser.device)),
-            torch.as_tensor(parser.formulas.encode_batch(fs[i: i + chunk],
-                                                        parser.config.max_len + 1),
-                            device=parser.device)).cpu()
-            for i in range(0, len(fs), chunk)])
+        targets = torch.as_tensor(parser.formulas.encode_batch(fs, parser.config.max_len + 1),
+                                  device=parser.device)
+        logp = parser.score(enc, torch.tensor(cs, device=parser.device), targets, chunk).cpu()
     finally:
         parser.train(was)
     best: dict[int, list[tuple[float, int]]] = {}
@@ -114,6 +113,40 @@ def rerank_round(memory: PseudoGold, rewards: FormulaRewards, parser: Parser,
     cs, fs = [cs[i] for i in pick], [fs[i] for i in pick]
     added = memory.update(cs, fs, rewards(cs, fs), rank, ties=True)
     return {"reranked": float(len(fs)), "rerank_added": float(added)}
+
+
+def composed_commands(sentences: Sequence[str], cfg: Config) -> list[int]:
+    """The commands :func:`compose_round` composes: ``weak.compose_from`` connectives or
+    more."""
+    w = cfg.weak
+    return [c for c, s in enumerate(sentences)
+            if sum(x in w.connectives for x in tokenize(s)) >= w.compose_from]
+
+
+def compose_round(memory: PseudoGold, rewards: FormulaRewards, parser: Parser,
+                  sentences: Sequence[str], cfg: Config, rank=None,
+                  joined: set[tuple[int, Formula]] | None = None) -> dict[str, float]:
+    """Offer each command with ``weak.compose_from`` connectives or more the formulas its
+    clauses compose to (``models.compose``: cut at one or two ``weak.connectives``, each part
+    read by the parser, ``weak.compose`` readings each, joined by ``&`` or ``|``) that its
+    memory does not hold, rewarded: the parser reads a long command as the short ones it is
+    made of (docs/spec.md §5.8 "Clause composition"). A formula that ties a kept one's reward
+    replaces it when the rank scores it higher. The offered pairs are added to ``joined``.
+    Counts for the logs."""
+    w = cfg.weak
+    which = composed_commands(sentences, cfg)
+    cs: list[int] = []
+    fs: list[Formula] = []
+    found = composed(parser, [sentences[c] for c in which], w.connectives, w.compose,
+                     max_size=cfg.model.max_len)
+    for c, joins in zip(which, found, strict=True):
+        new = [f for f in joins if f not in memory.memory.get(c, {})]
+        cs += [c] * len(new)
+        fs += new
+    if joined is not None:
+        joined.update(zip(cs, fs, strict=True))
+    added = memory.update(cs, fs, rewards(cs, fs), rank, ties=True) if fs else 0
+    return {"composed": float(len(fs)), "compose_added": float(added)}
 
 
 def beam_round(memory: PseudoGold, rewards: FormulaRewards, parser: Parser,
@@ -144,8 +177,15 @@ def lexicon_prior(lexicon: Lexicon, words: Sequence[Sequence[int]]) -> Prior:
     return lambda commands, formulas: lexicon.log_prob([words[c] for c in commands], formulas)
 
 
-def fit_lexicon(lexicon: Lexicon, memory: PseudoGold, words: Sequence[Sequence[int]]) -> None:
+def fit_lexicon(lexicon: Lexicon, memory: PseudoGold, words: Sequence[Sequence[int]],
+                skip: Set[tuple[int, Formula]] = frozenset()) -> None:
     """EM of ``lexicon`` on the memory: each remembered command means one of the formulas that
-    tie its best reward (``PseudoGold.tied``), words shared across commands decide which."""
-    commands = sorted(memory.memory)
-    lexicon.fit([words[c] for c in commands], [memory.tied(c) for c in commands])
+    tie its best reward (``PseudoGold.tied``) but the ``(command, formula)`` pairs in ``skip``
+    (a command left with none is left out); words shared across commands decide which."""
+    commands, tied = [], []
+    for c in sorted(memory.memory):
+        fs = [f for f in memory.tied(c) if (c, f) not in skip]
+        if fs:
+            commands.append(c)
+            tied.append(fs)
+    lexicon.fit([words[c] for c in commands], tied)

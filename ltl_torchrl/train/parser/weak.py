@@ -67,7 +67,7 @@ from ltl_torchrl.envs.parse_env import FormulaRewards, ParseEnv
 from ltl_torchrl.losses import SupervisedLoss
 from ltl_torchrl.losses.iml import DescriberLoss, PseudoGold, edit_round
 from ltl_torchrl.losses.reinforce import ParserReinforce
-from ltl_torchrl.ltl import Formula, neighbours
+from ltl_torchrl.ltl import Formula, neighbours, parse
 from ltl_torchrl.ltl.mining import touched_atoms
 from ltl_torchrl.models import (
     CompositionalPlanner,
@@ -94,6 +94,7 @@ from ltl_torchrl.train.parser.loop import (
 )
 from ltl_torchrl.train.parser.memory import (
     beam_round,
+    compose_round,
     describer_prior,
     fit_lexicon,
     lexicon_prior,
@@ -165,18 +166,21 @@ def show_executions(parser: Parser, planner: CompositionalPlanner, commands: Seq
 
 class _State:
     """Resumable extra state: the pseudo-gold memory, the learned baseline, the describer, the
-    env's command stream; loading it resets the collector, which draws the batch it held."""
+    env's command stream, the pairs clause composition offered; loading it resets the
+    collector, which draws the batch it held."""
 
     def __init__(self, env: ParseEnv, memory: PseudoGold | None, loss: ParserReinforce | None,
-                 describer: Describer | None, collector=None):
+                 describer: Describer | None, collector=None,
+                 joined: set[tuple[int, Formula]] | None = None):
         self.env, self.memory, self.loss, self.describer = env, memory, loss, describer
-        self.collector = collector
+        self.collector, self.joined = collector, joined if joined is not None else set()
 
     def state_dict(self) -> dict:
         return {"memory": self.memory.state_dict() if self.memory else None,
                 "baseline": self.loss.critic.state_dict() if self.loss else None,
                 "describer": self.describer.state_dict() if self.describer else None,
-                "env": self.env.state_dict()}
+                "env": self.env.state_dict(),
+                "joined": sorted((c, str(f)) for c, f in self.joined)}
 
     def load_state_dict(self, state: dict) -> None:
         if self.memory is not None and state.get("memory"):
@@ -186,6 +190,8 @@ class _State:
         if self.describer is not None and state.get("describer"):
             self.describer.load_state_dict(state["describer"])
         self.env.load_state_dict(state["env"])
+        self.joined.clear()
+        self.joined.update((int(c), parse(f)) for c, f in state.get("joined", []))
         if self.collector is not None:  # in-process: draw the held batch again
             self.collector.reset()
 
@@ -263,6 +269,8 @@ def train(cfg: Config) -> dict:
                              max_size=cfg.model.max_len, wraps=list(w.wraps))
 
     pools: list[list[Formula]] = []  # named_pools, mined when first needed (and on resume)
+    joined: set[tuple[int, Formula]] = set()  # (command, formula) pairs composition offered:
+    lexicon_skip = frozenset() if w.compose_lexicon else joined  # the lexicon skips them
 
     def train_epoch(epoch: int, optim) -> dict[str, float]:
         s = schedule(cfg, epoch)
@@ -270,7 +278,7 @@ def train(cfg: Config) -> dict:
         sync()
         sums: dict[str, float] = {}
         if lexicon is not None and not lexicon.fitted:  # a resumed run has only the memory
-            fit_lexicon(lexicon, memory, ids)
+            fit_lexicon(lexicon, memory, ids, lexicon_skip)
 
         def add(d: dict[str, float], n: int) -> None:
             for k, v in d.items():
@@ -319,6 +327,10 @@ def train(cfg: Config) -> dict:
                 add(rerank_round(memory, rewards, parser, tokens, lengths, pools, w.rerank,
                                  rank), 1)
                 sums["rerank_s"] = time.monotonic() - t0
+            if w.compose and epoch > 0:  # the fitted parser reads each command's clauses
+                t0 = time.monotonic()
+                add(compose_round(memory, rewards, parser, sentences, cfg, rank, joined), 1)
+                sums["compose_s"] = time.monotonic() - t0
             if w.beam and epoch > 0:  # what the fitted parser reads into each command
                 t0 = time.monotonic()
                 add(beam_round(memory, rewards, parser, sentences, w.beam, rank), 1)
@@ -329,7 +341,7 @@ def train(cfg: Config) -> dict:
                 sums["edit_s"] = time.monotonic() - t0
             if lexicon is not None:  # the words break the reward's ties
                 t0 = time.monotonic()
-                fit_lexicon(lexicon, memory, ids)
+                fit_lexicon(lexicon, memory, ids, lexicon_skip)
                 memory.rescore(rank)
                 sums["lexicon_s"] = time.monotonic() - t0
             t0 = time.monotonic()
@@ -343,7 +355,7 @@ def train(cfg: Config) -> dict:
         return sums
 
     state = _State(env, memory, loss, describer,
-                   collector if cfg.collector.kind == "single" else None)
+                   collector if cfg.collector.kind == "single" else None, joined)
     try:
         return fit_epochs(cfg, parser, train_epoch,
                     lambda: parser_val_metrics(parser, val, rewards=val_rewards),

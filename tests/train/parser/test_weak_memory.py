@@ -1,5 +1,6 @@
-"""The beam and rerank rounds of the IML memory: a parser's beam over the training commands,
-and its pick among each command's mined formulas, rewarded, join the memory — accepted formulas
+"""The beam, rerank and compose rounds of the IML memory: a parser's beam over the training
+commands, its pick among each command's mined formulas and the joins of its readings of the
+clauses, rewarded, join the memory — accepted formulas
 only, the truth among them when the parser reads it."""
 
 import torch
@@ -8,11 +9,18 @@ from ltl_torchrl.data import generate
 from ltl_torchrl.data.demonstrators import RationalScorer
 from ltl_torchrl.envs.parse_env import FormulaRewards, accepts_all
 from ltl_torchrl.losses.iml import PseudoGold
-from ltl_torchrl.ltl import equivalent
+from ltl_torchrl.ltl import equivalent, parse
 from ltl_torchrl.models import load_parser
 from ltl_torchrl.train.common import REPO_ROOT
 from ltl_torchrl.train.parser.config import Config
-from ltl_torchrl.train.parser.memory import beam_round, named_pools, rerank_round
+from ltl_torchrl.train.parser.memory import (
+    beam_round,
+    compose_round,
+    composed_commands,
+    fit_lexicon,
+    named_pools,
+    rerank_round,
+)
 
 
 def test_beam_round_offers_the_parsers_accepted_beam_to_the_memory():
@@ -57,3 +65,54 @@ def test_rerank_round_lets_the_parser_pick_the_truth_among_the_mined_pool():
     assert len(in_pool) >= 8 and len(found) >= 0.8 * len(in_pool)
     for c, slot in memory.memory.items():  # only formulas that accept every demonstration
         assert all(accepts_all(f, traces[c]) for f in slot)
+
+
+def test_compose_round_offers_the_accepted_joins_of_the_clauses_readings():
+    commands = generate(num_commands=80, demos=2, seed=4).splits["train"][:40]
+    parser = load_parser(REPO_ROOT / "checkpoints" / "parser-supervised.pt")
+    traces = [[d.trace for d in c.demos] for c in commands]
+    rewards = FormulaRewards(traces, RationalScorer([c.demos for c in commands]))
+    cfg = Config(method="iml")
+    cfg.weak.compose, cfg.weak.compose_from = 1, 1
+    memory = PseudoGold(size=4, keep=8)
+    sentences = [c.sentence for c in commands]
+    joined = set()
+    counts = compose_round(memory, rewards, parser, sentences, cfg, joined=joined)
+    assert counts["composed"] > len(commands) and counts["compose_added"] > 0
+    assert len(joined) == counts["composed"]  # the offered pairs, for the lexicon to skip
+    for c, slot in memory.memory.items():  # only formulas that accept every demonstration
+        assert all(accepts_all(f, traces[c]) for f in slot)
+    multi = [c for c in range(len(commands)) if commands[c].parsed.op in ("&", "|")]
+    found = [c for c in multi
+             if any(equivalent(f, commands[c].parsed) for f in memory.memory.get(c, {}))]
+    assert len(multi) >= 8 and len(found) >= 0.8 * len(multi)  # clauses joined at the root
+    again = compose_round(memory, rewards, parser, sentences, cfg)
+    assert again["composed"] < counts["composed"]  # what the memory holds is not offered again
+    cfg.weak.compose_from = 3  # only the commands with three connectives or more
+    few = [c for c, s in enumerate(sentences) if s.split().count("and")
+           + s.split().count("or") < 3]
+    fresh = PseudoGold(size=4, keep=8)
+    compose_round(fresh, rewards, parser, sentences, cfg)
+    assert few and fresh.memory and not set(fresh.memory) & set(few)
+
+
+def test_the_lexicon_learns_from_the_memory_but_the_joins_composition_offered():
+    sentences = ["go to the tree", "hold the apple and go to the tree or take the pear and go "
+                 "to the house", "take the pear or hold the apple"]
+    cfg = Config(method="iml")
+    cfg.weak.compose, cfg.weak.compose_from = 1, 3
+    assert composed_commands(sentences, cfg) == [1]
+    memory = PseudoGold(size=2, keep=2)
+    memory.update([0, 1, 1, 2], [parse(f) for f in ("F tree", "F apple", "F pear", "F pear")],
+                  [1.0] * 4)
+    fitted = []
+
+    class Recorder:
+        def fit(self, ws, formulas):
+            fitted.append((ws, formulas))
+
+    words = [[3, 4], [5, 6], [7, 8]]
+    fit_lexicon(Recorder(), memory, words, {(1, parse("F apple")), (2, parse("F pear"))})
+    assert fitted[0] == ([[3, 4], [5, 6]], [[parse("F tree")], [parse("F pear")]])
+    fit_lexicon(Recorder(), memory, words)  # nothing skipped
+    assert fitted[1][0] == words and len(fitted[1][1][1]) == 2

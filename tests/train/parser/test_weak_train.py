@@ -152,6 +152,8 @@ def test_rerun_resumes_with_the_memory(data_dir, tmp_path, capsys):
 @pytest.mark.parametrize("method, weak", [
     ("iml", {}), ("reinforce", {}),
     ("iml", {"reward": "rational", "mine": 8, "lexicon": 1.0}),  # the lexicon refits on resume
+    ("iml", {"reward": "rational", "mine": 8, "lexicon": 1.0, "compose": 1,  # ... skipping the
+             "compose_from": 1}),                                           # pairs composed
 ])
 def test_a_resumed_run_ends_where_an_uninterrupted_one_does(data_dir, tmp_path, method, weak):
     """5 commands a batch over 12: every epoch ends inside a pass over the commands, whose
@@ -161,13 +163,15 @@ def test_a_resumed_run_ends_where_an_uninterrupted_one_does(data_dir, tmp_path, 
     run_stage("parser", cfg(data_dir, tmp_path, "killed", **{**over, "optim": {"epochs": 2}}))
     resumed = run_stage("parser", cfg(data_dir, tmp_path, "killed", **over))
     drop = ("time/epoch_s", "time/train_min", "train/explore_s", "train/fit_s",
-            "train/mine_s", "train/lexicon_s",
+            "train/mine_s", "train/lexicon_s", "train/compose_s",
             "train/reward_cache")  # timings, and the reward cache's size (not checkpointed)
     assert [{k: v for k, v in h.items() if k not in drop} for h in resumed["history"]] == \
         [{k: v for k, v in h.items() if k not in drop} for h in straight["history"]]
     a, b = (torch.load(tmp_path / f"{n}.pt", weights_only=False)["state_dict"]
             for n in ("straight", "killed"))
     assert all(torch.equal(a[k], b[k]) for k in a)
+    if weak.get("compose"):  # the resumed epoch's lexicon skipped what the first two composed
+        assert straight["history"][2]["train/composed"] > 0
 
 
 @pytest.mark.parametrize("over, message", [
@@ -199,6 +203,10 @@ def test_a_resumed_run_ends_where_an_uninterrupted_one_does(data_dir, tmp_path, 
     (dict(weak={"rerank": -1}), "weak.rerank must be"),
     (dict(weak={"rerank": 4, "rerank_pool": 0}), "weak.rerank must be"),
     (dict(method="iml", weak={"rerank": 4, "mine": 0}), "needs weak.mine > 0"),
+    (dict(weak={"compose": -1}), "weak.compose must be"),
+    (dict(weak={"compose": 1, "compose_from": 0}), "weak.compose must be"),
+    (dict(method="reinforce", weak={"compose": 1}), "needs method=iml"),
+    (dict(method="iml", weak={"compose": 1, "connectives": []}), "weak.connectives must be"),
     (dict(model={"embeddings": "minilm", "emb_dim": 384}, collector={"kind": "multisync"}),
      "needs collector.kind=single"),
 ])

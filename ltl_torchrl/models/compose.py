@@ -1,0 +1,69 @@
+"""Clause composition: formulas for a command from the parser's readings of its clauses
+(docs/spec.md §5.8 "Clause composition").
+
+A seq2seq parser reads commands like the ones it learned from and fails on longer ones: one
+trained on the machine split's commands with at most three connectives, supervised, is Exact on
+2 of the 37 longer test commands. A long command, though, is short ones joined by connective
+words. Cut at one or two of them, each part is a command the parser reads well, and one of the
+joins of the parts' readings by the formula's binary operators is likely to be what the whole
+means. The cuts assume only the connective words (``weak.connectives``); the demonstrations
+decide which join, if any, the command means.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterator, Sequence
+
+from ltl_torchrl.data.grammar import tokenize
+from ltl_torchrl.ltl import Formula
+from ltl_torchrl.models.parser import Parser
+
+JOINS = ("&", "|")  # the binary operators that join clauses
+
+
+def clause_cuts(words: Sequence[str], connectives: Sequence[str], max_parts: int = 3
+                ) -> list[tuple[str, ...]]:
+    """Every way to cut ``words`` into 2..``max_parts`` non-empty parts at connective words
+    (dropped), each part a string, in order.
+
+    >>> clause_cuts("go to a and b or c".split(), ["and", "or"])
+    [('go to a', 'b or c'), ('go to a and b', 'c'), ('go to a', 'b', 'c')]
+    """
+    cut = [i for i, w in enumerate(words) if w in connectives]
+    out = []
+    for k in range(1, max_parts):
+        for cs in itertools.combinations(cut, k):
+            bounds = (-1, *cs, len(words))
+            parts = tuple(" ".join(words[a + 1: b]) for a, b in itertools.pairwise(bounds))
+            if all(parts):
+                out.append(parts)
+    return out
+
+
+def joins(readings: Sequence[Sequence[Formula]], ops: Sequence[str]) -> Iterator[Formula]:
+    """Each choice of one reading per part, left-nested with each choice of operators."""
+    for choice in itertools.product(*readings):
+        for between in itertools.product(ops, repeat=len(choice) - 1):
+            f = choice[0]
+            for op, g in zip(between, choice[1:], strict=True):
+                f = Formula(op, (f, g))
+            yield f
+
+
+def composed(parser: Parser, sentences: Sequence[str], connectives: Sequence[str],
+             width: int = 1, max_parts: int = 3, max_size: int | None = None
+             ) -> list[list[Formula]]:
+    """Per sentence, the distinct joins (:func:`joins`) of the parser's ``width`` best beam
+    readings of the parts of each :func:`clause_cuts` cut, of at most ``max_size`` tokens."""
+    cuts = [clause_cuts(tokenize(s), connectives, max_parts) for s in sentences]
+    spans = sorted({p for cs in cuts for parts in cs for p in parts})
+    readings = {s: [f for f, _ in nbest] for s, nbest in
+                zip(spans, parser.nbest(spans, width=width, named=False), strict=True)}
+    ops = [op for op in JOINS if op in parser.formulas.index]
+    out = []
+    for cs in cuts:
+        found = (f for parts in cs for f in joins([readings[p] for p in parts], ops))
+        out.append(list(dict.fromkeys(f for f in found
+                                      if max_size is None or f.size <= max_size)))
+    return out
