@@ -32,8 +32,9 @@ from ltl_torchrl.models.planner_checkpoint import load_planner
 from ltl_torchrl.train.checkpoint import load_checkpoint, save_checkpoint
 from ltl_torchrl.train.common import ConfigError
 from ltl_torchrl.train.planner.config import Config, imitation_epochs
+from ltl_torchrl.train.planner.dagger import dagger_rows
 from ltl_torchrl.train.planner.state import Progress, evaluate, show_executions
-from ltl_torchrl.train.planner.utils import EvalItem, dagger_rows, expert_labels, make_demos
+from ltl_torchrl.train.planner.utils import EvalItem, expert_labels, make_demos
 
 DEMOS_FORMAT = 2  # demos.pt layout: 2 = with the optimal/distance labels and formula_text
 
@@ -201,9 +202,7 @@ def dagger_round(cfg: Config, net: CompositionalPlanner, demos: TensorDict,
     gen = torch.Generator().manual_seed(cfg.seed + 6007 * (round_ + 1))
     tasks = demos[torch.randperm(len(demos), generator=gen)[:cfg.dagger.episodes]]  # no repeats
     t0 = time.perf_counter()
-    rows = dagger_rows(net, tasks, cfg.dagger.greedy, seed=cfg.seed + round_,
-                       horizon=cfg.env.horizon, expert=cfg.dagger.expert,
-                       samples=cfg.dagger.samples, position=cfg.dagger.position)
+    rows = dagger_rows(cfg, net, tasks, seed=cfg.seed + round_)
     rows["round"] = torch.full((len(rows),), round_, dtype=torch.int64)
     labelled = int((rows["distance"] > 0).sum())
     print(f"[planner] DAgger round {round_ + 1}/{cfg.dagger.rounds}: {len(rows)} executions, "

@@ -10,9 +10,10 @@ losses in :mod:`ltl_torchrl.losses.a2c` and :mod:`ltl_torchrl.losses.imitation`)
                                                 #   batches of similar lengths
                                                 #   (imitation.labels=expert: relabelled)
             update(PlannerImitation(batch))     # teacher-forced NLL + critic regression
-    for round in dagger.rounds:                 # DAgger: the planner executes (env.rollout)
-        data += dagger_rows(net, demos.sample())#   tasks sampled from the demos, the oracle
-        dagger.epochs x the epoch above on data #   labels every state it visits, and
+    for round in dagger.rounds:                 # DAgger: the planner executes tasks sampled
+        data += dagger_rows(demos.sample())     #   from the demos (a collector of
+                                                #   collector.kind over TaskListEnvs), the
+        dagger.epochs x the epoch above on data #   oracle labels every state it visits, and
                                                 #   imitation goes on over the aggregate
     for data in collector:                      # [N, T] frames of CraftTaskEnv episodes
         a2c.advantage(data)                     # no grad: values from stored states, GAE

@@ -42,8 +42,9 @@ from ltl_torchrl.data.product import TransitionCache
 from ltl_torchrl.envs import world as W
 from ltl_torchrl.envs.actions import pad_actions
 from ltl_torchrl.envs.formula_tensors import FORMULA_KEY, FormulaTrees, tree_tensors
-from ltl_torchrl.envs.maps import Map, layout_to_maps, maps_to_layout
+from ltl_torchrl.envs.maps import Map, maps_to_layout
 from ltl_torchrl.envs.task import CraftTaskEnv
+from ltl_torchrl.envs.task_list import TaskListEnv
 from ltl_torchrl.envs.transforms import RewardShaping
 from ltl_torchrl.ltl import (
     CLASSES,
@@ -56,7 +57,6 @@ from ltl_torchrl.ltl import (
     sample_general,
 )
 from ltl_torchrl.models.planner import CompositionalPlanner
-from ltl_torchrl.models.planner_api import rollout
 from ltl_torchrl.models.planner_arch import PlannerConfig
 from ltl_torchrl.models.planner_episodes import (  # re-exported: the training loop's evaluation
     EVAL_SETS,  # noqa: F401
@@ -178,9 +178,11 @@ class TrainingFormulas:
 
 
 # ------------------------------------------------------------------------------ env, model
-def make_env(cfg: EnvConfig, planner: PlannerConfig, seed: int | None = None) -> TransformedEnv:
-    """The training env: ``CraftTaskEnv`` + ``RewardShaping`` (when ``cfg.shaping``) +
-    ``InitTracker`` + ``FormulaTrees`` + state primer.
+def make_env(cfg: EnvConfig, planner: PlannerConfig, seed: int | None = None,
+             tasks: TaskListEnv | None = None) -> TransformedEnv:
+    """The training env: ``CraftTaskEnv`` (or the given ``tasks`` env, which replays stored
+    tasks) + ``RewardShaping`` (when ``cfg.shaping``) + ``InitTracker`` + ``FormulaTrees`` +
+    state primer.
 
     A top-level function: ``functools.partial(make_env, cfg, planner)`` is the picklable env
     factory that collectors (and their spawned workers) call.
@@ -189,7 +191,7 @@ def make_env(cfg: EnvConfig, planner: PlannerConfig, seed: int | None = None) ->
         source = {"formulas": [parse(f) for f in cfg.formulas]}
     else:
         source = {"sampler": TrainingFormulas(cfg)}
-    base = CraftTaskEnv(
+    base = tasks or CraftTaskEnv(
         **source,
         batch_size=[cfg.n_envs],
         horizon=cfg.horizon,
@@ -262,42 +264,15 @@ def make_demos(cfg: EnvConfig, n: int, seed: int, candidates: int = 2,
     }, [n])
 
 
-def dagger_rows(net: CompositionalPlanner, demos: TensorDict, greedy: bool = False,
-                seed: int = 0, horizon: int = W.HORIZON, chunk: int = 2048,
-                expert: str = "oracle", samples: int = 8, position: bool = False) -> TensorDict:
-    """The planner's own executions of the (formula, map) pairs of ``demos`` rows (``rollout``:
-    the task env's ``env.rollout``, ``chunk`` rows at a time), labelled at every state they
-    visit by the ``expert``: ``oracle`` (:func:`ltl_torchrl.data.oracle.
-    optimal_actions`, which sees the whole map) or ``belief`` (:func:`ltl_torchrl.data.belief.
-    belief_actions` over ``samples`` maps, which knows only the cells seen so far, and where the
-    robot stands if ``position``). Rows in the format of :func:`make_demos`, for DAgger (Ross
-    et al., 2011)."""
-    gen = torch.Generator(device=net.device).manual_seed(seed)
-    cache = TransitionCache()
-    parts = []
-    was_training = net.training
-    net.eval()
-    for lo in range(0, len(demos), chunk):
-        part = demos[lo: lo + chunk].clone()
-        formulas = [parse(f) for f in part["formula_text"]]
-        layout = tuple(part[k] for k in ("grid", "agent", "facing"))
-        out = rollout(net, formulas, layout_to_maps(*layout), greedy=greedy, horizon=horizon,
-                      grounded=True, generator=gen)
-        part["action"] = pad_actions(out["actions"], horizon)
-        part["length"] = torch.tensor([len(a) for a in out["actions"]], dtype=torch.int64)
-        part["optimal"], part["distance"] = expert_labels(
-            part, formulas, expert, samples, seed + lo, cache, horizon, position)
-        parts.append(part)
-    net.train(was_training)
-    return torch.cat(parts)
-
-
 def expert_labels(rows: TensorDict, formulas: Sequence[Formula], expert: str = "oracle",
                   samples: int = 8, seed: int = 0, cache: TransitionCache | None = None,
                   horizon: int = W.HORIZON, position: bool = False) -> tuple[Tensor, Tensor]:
     """``(optimal, distance)`` along the ``action``/``length`` trajectories of ``rows`` (in
-    the format of :func:`make_demos`, grounded ``formulas``) by the ``expert`` of
-    :func:`dagger_rows`: every action it labels at every state."""
+    the format of :func:`make_demos`, grounded ``formulas``) by the ``expert``: ``oracle``
+    (:func:`ltl_torchrl.data.oracle.optimal_actions`, which sees the whole map) or ``belief``
+    (:func:`ltl_torchrl.data.belief.belief_actions` over ``samples`` maps, which knows only
+    the cells seen so far, and where the robot stands if ``position``): every action it
+    labels at every state."""
     layout = tuple(rows[k] for k in ("grid", "agent", "facing"))
     if expert == "belief":
         return belief_actions(formulas, layout, rows["action"], rows["length"], samples, seed,
