@@ -47,39 +47,38 @@ def executions(collector, n: int, horizon: int, max_batches: int) -> tuple[Tenso
     """``(action [n, horizon], length [n])``: for each task ``0..n-1`` the actions of its first
     finished episode in the ``collector``'s batches (``RuntimeError`` if some task has none
     after ``max_batches``)."""
-    action = torch.zeros(n, horizon, dtype=torch.int64)
-    length = torch.full((n,), -1, dtype=torch.int64)
-    steps: dict[tuple[int, int], dict[int, int]] = {}
+    found: dict[int, list[int]] = {}  # task -> the actions of its first finished episode
+    steps: dict[tuple[int, int], dict[int, int]] = {}  # (task, episode) -> {step: action}
     for k, batch in enumerate(collector):
         flat = batch.reshape(-1)
         frames = zip(flat["task"].tolist(), flat["collector", "traj_ids"].tolist(),
                      flat["next", "world", "steps"].tolist(), flat["action"].tolist(),
                      flat["next", "done"].reshape(-1).tolist(), strict=True)
-        for task, traj, t, a, done in frames:
-            if length[task] >= 0:
+        for task, episode, t, a, done in frames:
+            if task in found:
                 continue
-            taken = steps.setdefault((task, traj), {})
+            taken = steps.setdefault((task, episode), {})
             taken[t - 1] = a
             if done:
-                length[task] = len(taken)
-                action[task, : len(taken)] = torch.tensor([taken[i] for i in range(len(taken))])
-                del steps[task, traj]
-        if bool((length >= 0).all()):
-            return action, length
-        if k + 1 >= max_batches:
+                found[task] = [taken[i] for i in range(len(taken))]
+                del steps[task, episode]
+        if len(found) == n or k + 1 >= max_batches:
             break
-    raise RuntimeError(f"DAgger: {int((length < 0).sum())} of {n} tasks had no finished "
-                       f"episode after {max_batches} batches")
+    if len(found) < n:
+        raise RuntimeError(f"DAgger: {n - len(found)} of {n} tasks had no finished episode "
+                           f"after {max_batches} batches")
+    action = torch.zeros(n, horizon, dtype=torch.int64)
+    for task, taken in found.items():
+        action[task, : len(taken)] = torch.tensor(taken, dtype=torch.int64)
+    return action, torch.tensor([len(found[i]) for i in range(n)], dtype=torch.int64)
 
 
-def dagger_rows(cfg: Config, net: CompositionalPlanner, demos: TensorDict, seed: int,
-                chunk: int = 2048) -> TensorDict:
-    """The planner's own executions of the (formula, map) pairs of ``demos`` rows, collected by
-    ``collector.kind`` (greedy when ``dagger.greedy``, else sampled), labelled at every state
-    they visit by ``dagger.expert`` (:func:`expert_labels`, ``chunk`` rows at a time). Rows in
-    the format of :func:`~ltl_torchrl.train.planner.utils.make_demos`, for DAgger (Ross et al.,
-    2011)."""
-    d, horizon = cfg.dagger, cfg.env.horizon
+def collect_executions(cfg: Config, net: CompositionalPlanner, demos: TensorDict, seed: int
+                       ) -> tuple[Tensor, Tensor]:
+    """``(action [n, horizon], length [n])``: the planner's executions of the (formula, map)
+    pairs of the ``n`` ``demos`` rows, collected by ``collector.kind`` (greedy when
+    ``dagger.greedy``, else sampled), each worker's env seeded from ``seed``."""
+    horizon = cfg.env.horizon
     workers = 1 if cfg.collector.kind == "single" else cfg.collector.num_workers
     maps = layout_to_maps(*(demos[k] for k in ("grid", "agent", "facing")))
     formulas = [parse(f) for f in demos["formula_text"]]
@@ -89,23 +88,35 @@ def dagger_rows(cfg: Config, net: CompositionalPlanner, demos: TensorDict, seed:
                              1000 * seed + i) for i in range(workers)]
     policy = TensorDictSequential(*make_planner_actor_critic(net, cfg.env.max_nodes).module)
     collect = dataclasses.replace(cfg.collector, frames_per_batch=n_envs * workers * horizon)
+    explore = ExplorationType.DETERMINISTIC if cfg.dagger.greedy else ExplorationType.RANDOM
     was_training = net.training
     net.eval()
-    with torch.random.fork_rng(devices=[]), torch.no_grad():
-        collector = make_collector(
-            collect, fns[0] if workers == 1 else fns, policy,
-            exploration_type=ExplorationType.DETERMINISTIC if d.greedy else ExplorationType.RANDOM)
-        try:
-            rounds = math.ceil(len(demos) / (n_envs * workers)) + 1  # episodes per row
-            action, length = executions(collector, len(demos), horizon, 2 * rounds)
-        finally:
-            collector.shutdown()
-    net.train(was_training)
+    try:
+        with torch.random.fork_rng(devices=[]), torch.no_grad():
+            collector = make_collector(collect, fns[0] if workers == 1 else fns, policy,
+                                       exploration_type=explore)
+            try:
+                rounds = math.ceil(len(demos) / (n_envs * workers)) + 1  # episodes per row
+                return executions(collector, len(demos), horizon, 2 * rounds)
+            finally:
+                collector.shutdown()
+    finally:
+        net.train(was_training)
+
+
+def dagger_rows(cfg: Config, net: CompositionalPlanner, demos: TensorDict, seed: int,
+                chunk: int = 2048) -> TensorDict:
+    """The planner's executions of the tasks of ``demos`` rows (:func:`collect_executions`),
+    labelled at every state they visit by ``dagger.expert`` (:func:`expert_labels`, ``chunk``
+    rows at a time). Rows in the format of
+    :func:`~ltl_torchrl.train.planner.utils.make_demos`, for DAgger (Ross et al., 2011)."""
+    d = cfg.dagger
     rows = demos.clone()
-    rows["action"], rows["length"] = action, length
+    rows["action"], rows["length"] = collect_executions(cfg, net, demos, seed)
+    formulas = [parse(f) for f in demos["formula_text"]]
     cache = TransitionCache()
     labels = [expert_labels(rows[lo: lo + chunk], formulas[lo: lo + chunk], d.expert,
-                            d.samples, seed + lo, cache, horizon, d.position)
+                            d.samples, seed + lo, cache, cfg.env.horizon, d.position)
               for lo in range(0, len(rows), chunk)]
     rows["optimal"] = torch.cat([o for o, _ in labels])
     rows["distance"] = torch.cat([t for _, t in labels])
