@@ -21,6 +21,8 @@ from ltl_torchrl.train.loggers import LoggerConfig
 @dataclass
 class DataConfig:
     dir: str = "data/machine"  # {train,val}.jsonl (relative paths: from the repo root)
+    paraphrases: int = 0  # supervised: this many more training pairs from the dataset's grammar
+    #                       (data/paraphrase.py: no validation or test formula, no test word)
 
 
 @dataclass

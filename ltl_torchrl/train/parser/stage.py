@@ -44,6 +44,9 @@ def run(cfg: Config) -> dict:
     plain_library_logs()
     if cfg.method not in METHODS:
         raise ConfigError(f"method={cfg.method!r} is not available; known: {', '.join(METHODS)}")
+    if cfg.data.paraphrases < 0 or (cfg.data.paraphrases and cfg.method != "supervised"):
+        raise ConfigError(f"data.paraphrases={cfg.data.paraphrases}: pairs without "
+                          "demonstrations, >= 0 and only for method=supervised")
     if not 0 < cfg.optim.lr_decay <= 1:
         raise ConfigError(f"optim.lr_decay must be in (0, 1], got {cfg.optim.lr_decay}")
     if not cfg.run.export or repo_path(cfg.run.export).is_dir():

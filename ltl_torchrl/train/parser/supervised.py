@@ -4,15 +4,17 @@ greedy parses."""
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 
 import torch
 from tensordict import TensorDict
 
-from ltl_torchrl.data import Command
+from ltl_torchrl.data import Command, load_commands
+from ltl_torchrl.data.paraphrase import grammar_pairs
 from ltl_torchrl.losses import SupervisedLoss
 from ltl_torchrl.models import Parser, WordVocab
-from ltl_torchrl.train.common import ConfigError
+from ltl_torchrl.train.common import ConfigError, repo_path, require_file
 from ltl_torchrl.train.parser.config import Config, load_splits
 from ltl_torchrl.train.parser.loop import (
     dataset_epochs,
@@ -33,12 +35,30 @@ def formula_dataset(parser: Parser, commands: Sequence[Command], max_len: int) -
     return TensorDict(tokens=tokens, length=length, target=target, batch_size=[len(commands)])
 
 
+def paraphrases(cfg: Config, train: Sequence[Command], val: Sequence[Command]
+                ) -> list[Command]:
+    """``data.paraphrases`` more training pairs from the grammar of ``data.dir``
+    (``stats.json`` names it), seeded by ``seed``: none with a validation or test formula,
+    none repeating a training sentence."""
+    d = repo_path(cfg.data.dir)
+    stats = json.loads(require_file(d / "stats.json", "dataset statistics").read_text())
+    test = d / "test.jsonl"
+    held = val + (load_commands(test, True) if test.is_file() else [])
+    pairs = grammar_pairs(stats["variant"], cfg.data.paraphrases, cfg.seed,
+                          exclude={c.formula for c in held}, seen={c.sentence for c in train},
+                          negation=stats.get("negation", False), max_size=cfg.model.max_len)
+    print(f"paraphrases: {len(pairs)} more training pairs from the {stats['variant']} grammar")
+    return pairs
+
+
 def train_supervised(cfg: Config) -> dict:
     """``J = -1/B Σ_b log p(z_b | x_b) + α · (-1/B Σ_b log p(x_b | x_b))`` (teacher forcing).
 
     Selection: the epoch with the best validation (Exact, Exec), greedy decoding.
     """
     train, val = load_splits(cfg, need_formula=True)
+    if cfg.data.paraphrases:
+        train = train + paraphrases(cfg, train, val)
     parser = Parser(WordVocab.build(c.sentence for c in train), cfg.model)
     print(parser.init_embeddings())
     data = formula_dataset(parser, train, cfg.model.max_len)

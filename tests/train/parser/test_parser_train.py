@@ -225,3 +225,19 @@ def test_the_everyday_recipes_compose_and_export_into_runs(name, expect):
     assert got == expect
     assert (c.data.dir, c.model.max_len) == ("data/everyday", 24)
     assert c.run.export.startswith("runs/") and c.weak.mine_constructions == (c.method == "iml")
+
+
+def test_grammar_paraphrases_raise_exact_on_unseen_formulas(tmp_path):
+    """On a real split (validation formulas never in training), 56 training commands plus 600
+    grammar pairs (``data.paraphrases``) parse unseen formulas far better than the 56 alone,
+    for the same number of updates."""
+    d = tmp_path / "data"
+    generate(num_commands=80, demos=1, seed=0).save(d)
+    base = cfg(d, tmp_path, optim={"epochs": 2, "batch_size": 16, "lr": 1e-2})
+    alone = run_stage("parser", {**base, "optim": {**base["optim"], "epochs": 24},
+                                 "run": {**base["run"], "name": "alone"}})
+    more = run_stage("parser", {**base, "data": {**base["data"], "paraphrases": 600},
+                                "run": {**base["run"], "name": "more"}})
+    assert more["best"][0] >= alone["best"][0] + 0.15, (alone["best"], more["best"])  # .25 -> .5
+    with pytest.raises(ConfigError, match="only for method=supervised"):
+        run_stage("parser", {**base, "method": "iml", "data": {**base["data"], "paraphrases": 5}})

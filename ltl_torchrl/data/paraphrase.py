@@ -1,0 +1,46 @@
+"""More (sentence, formula) pairs from a dataset's own grammar, for supervised training
+(docs/spec.md §3.8): fresh template paraphrases, none with a formula of the held-out splits
+and, for the everyday variant, none saying a word only the test split says.
+
+>>> pairs = grammar_pairs("machine", 3, seed=0, exclude={"F apple"})
+>>> len(pairs), all(c.formula != "F apple" and not c.demos for c in pairs)
+(3, True)
+"""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Collection
+
+from .grammar import load_grammar
+from .grammars.everyday import HELD_OUT
+from .heldout_words import scrub
+from .io import Command
+
+
+def grammar_pairs(variant: str, n: int, seed: int, exclude: Collection[str] = (),
+                  seen: Collection[str] = (), negation: bool = False,
+                  max_size: int | None = None) -> list[Command]:
+    """``n`` commands without demonstrations sampled from the ``variant`` grammar (one
+    ``random.Random(seed)``): canonical formulas not in ``exclude`` (the validation and test
+    formulas) and of at most ``max_size`` tokens, sentences distinct and not in ``seen`` (the
+    training sentences); everyday sentences are scrubbed of the test-only words, as its
+    training split is."""
+    grammar, rng = load_grammar(variant), random.Random(seed)
+    exclude, sentences = set(exclude), set(seen)
+    out: list[Command] = []
+    for _ in range(1000 * n):
+        if len(out) == n:
+            return out
+        s = grammar.sample(rng, negation=negation)
+        sentence = scrub(s.sentence, HELD_OUT) if variant == "everyday" else s.sentence
+        if s.formula in exclude or sentence in sentences:
+            continue
+        if max_size is not None and Command("", "", (), s.formula).parsed.size > max_size:
+            continue
+        sentences.add(sentence)
+        out.append(Command(f"{variant}-paraphrase-{len(out):05d}", sentence, (), s.formula,
+                           s.cls))
+    if len(out) < n:
+        raise ValueError(f"the {variant} grammar gave {len(out)} of {n} new pairs")
+    return out
