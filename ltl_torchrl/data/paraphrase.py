@@ -12,6 +12,8 @@ from __future__ import annotations
 import random
 from collections.abc import Collection
 
+from ltl_torchrl.ltl import canonical, parse
+
 from .grammar import load_grammar
 from .grammars.everyday import HELD_OUT
 from .heldout_words import scrub
@@ -22,21 +24,23 @@ def grammar_pairs(variant: str, n: int, seed: int, exclude: Collection[str] = ()
                   seen: Collection[str] = (), negation: bool = False,
                   max_size: int | None = None) -> list[Command]:
     """``n`` commands without demonstrations sampled from the ``variant`` grammar (one
-    ``random.Random(seed)``): canonical formulas not in ``exclude`` (the validation and test
-    formulas) and of at most ``max_size`` tokens, sentences distinct and not in ``seen`` (the
-    training sentences); everyday sentences are scrubbed of the test-only words, as its
+    ``random.Random(seed)``): formulas of at most ``max_size`` tokens, none equal to one of
+    ``exclude`` (the validation and test formulas) up to the order and nesting of ``&``/``|``
+    operands (:func:`~ltl_torchrl.ltl.canonical`), sentences distinct and not in ``seen``
+    (the training sentences); everyday sentences are scrubbed of the test-only words, as its
     training split is."""
     grammar, rng = load_grammar(variant), random.Random(seed)
-    exclude, sentences = set(exclude), set(seen)
+    exclude = {canonical(parse(f)) for f in exclude}
+    sentences = set(seen)
     out: list[Command] = []
     for _ in range(1000 * n):
         if len(out) == n:
             return out
         s = grammar.sample(rng, negation=negation)
         sentence = scrub(s.sentence, HELD_OUT) if variant == "everyday" else s.sentence
-        if s.formula in exclude or sentence in sentences:
-            continue
-        if max_size is not None and Command("", "", (), s.formula).parsed.size > max_size:
+        formula = parse(s.formula)
+        if (sentence in sentences or canonical(formula) in exclude
+                or (max_size is not None and formula.size > max_size)):
             continue
         sentences.add(sentence)
         out.append(Command(f"{variant}-paraphrase-{len(out):05d}", sentence, (), s.formula,

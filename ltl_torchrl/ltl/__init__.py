@@ -18,6 +18,7 @@ from .edits import neighbours
 from .equivalence import (
     MAX_PRODUCT_TRANSITIONS,
     EquivalenceLimitError,
+    canonical,
     distinguishing_trace,
     equivalent,
     first_acceptance_equivalent,
@@ -71,7 +72,7 @@ __all__ = [
     "MAX_PRODUCT_TRANSITIONS", "OBJECT_IDS", "PAD", "PAPER", "PAPER_CLASS_COUNTS", "PRECEDENCE",
     "PROPOSITIONS", "TRUE", "UNARY", "And", "Atom", "EquivalenceLimitError", "F",
     "Formalism", "Formula", "G", "LTLSyntaxError", "Not", "Or", "U", "Vocabulary", "X",
-    "accepts", "accepts_cached", "conj", "construction", "dfa_for", "disj",
+    "accepts", "accepts_cached", "canonical", "conj", "construction", "dfa_for", "disj",
     "distinguishing_trace",
     "equivalent", "final", "first_acceptance_equivalent", "from_rpn", "ground", "guarantee",
     "neighbours", "normalize", "obligation",

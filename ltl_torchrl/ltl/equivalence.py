@@ -25,7 +25,7 @@ class EquivalenceLimitError(ValueError):
     """Two formulas too large to compare within :data:`MAX_PRODUCT_TRANSITIONS`."""
 
 
-def _canonical(f: Formula) -> Formula:
+def canonical(f: Formula) -> Formula:
     """``f`` with every ``&``/``|`` chain flattened, deduplicated and sorted (by text), rebuilt
     left-nested: equal for formulas that differ by associativity, commutativity or
     idempotence of ``&``/``|`` only."""
@@ -84,7 +84,7 @@ def distinguishing_trace(f: Formula, g: Formula) -> tuple[frozenset[str], ...] |
         EquivalenceLimitError: the search would explore more than
             :data:`MAX_PRODUCT_TRANSITIONS` joint transitions.
     """
-    f, g = _canonical(f), _canonical(g)
+    f, g = canonical(f), canonical(g)
     if f is g:
         return None
     a, b = dfa_for(f), dfa_for(g)

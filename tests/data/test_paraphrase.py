@@ -7,7 +7,7 @@ from ltl_torchrl.data.grammar import tokenize
 from ltl_torchrl.data.grammars.everyday import HELD_OUT
 from ltl_torchrl.data.heldout_words import kept_words
 from ltl_torchrl.data.paraphrase import grammar_pairs
-from ltl_torchrl.ltl import parse
+from ltl_torchrl.ltl import canonical, parse
 
 
 def test_pairs_avoid_the_held_out_formulas_and_the_training_sentences():
@@ -16,7 +16,7 @@ def test_pairs_avoid_the_held_out_formulas_and_the_training_sentences():
     seen = {c.sentence for c in first[100:]}
     pairs = grammar_pairs("machine", 300, seed=1, exclude=exclude, seen=seen, max_size=9)
     assert len(pairs) == 300 and len({c.sentence for c in pairs}) == 300
-    assert not exclude & {c.formula for c in pairs}
+    assert not {canonical(parse(f)) for f in exclude} & {canonical(c.parsed) for c in pairs}
     assert not seen & {c.sentence for c in pairs}
     assert all(parse(c.formula).size <= 9 and not c.demos and c.cls for c in pairs)
     assert [c.sentence for c in grammar_pairs("machine", 20, seed=1)] == [
