@@ -11,7 +11,7 @@ import torch
 from tensordict import TensorDict
 
 from ltl_torchrl.data import Command, load_commands
-from ltl_torchrl.data.paraphrase import grammar_pairs
+from ltl_torchrl.data.paraphrase import grammar_pairs, held_phrasings
 from ltl_torchrl.losses import SupervisedLoss
 from ltl_torchrl.models import Parser, WordVocab
 from ltl_torchrl.train.common import ConfigError, repo_path, require_file
@@ -38,15 +38,20 @@ def formula_dataset(parser: Parser, commands: Sequence[Command], max_len: int) -
 def paraphrases(cfg: Config, train: Sequence[Command], val: Sequence[Command]
                 ) -> list[Command]:
     """``data.paraphrases`` more training pairs from the grammar of ``data.dir``
-    (``stats.json`` names it), seeded by ``seed``: none with a validation or test formula,
-    none repeating a training sentence."""
+    (``stats.json`` names it), seeded by ``seed``: none with a validation or test formula or
+    (open variant) phrasing, none repeating a training sentence."""
     d = repo_path(cfg.data.dir)
     stats = json.loads(require_file(d / "stats.json", "dataset statistics").read_text())
     test = d / "test.jsonl"
     held = val + (load_commands(test, True) if test.is_file() else [])
+    try:
+        phrasings = held_phrasings(stats, held)
+    except ValueError as err:
+        raise ConfigError(f"data.paraphrases with data.dir={cfg.data.dir}: {err}") from None
     pairs = grammar_pairs(stats["variant"], cfg.data.paraphrases, cfg.seed,
                           exclude={c.formula for c in held}, seen={c.sentence for c in train},
-                          negation=stats.get("negation", False), max_size=cfg.model.max_len)
+                          negation=stats.get("negation", False), max_size=cfg.model.max_len,
+                          phrasings=phrasings)
     print(f"paraphrases: {len(pairs)} more training pairs from the {stats['variant']} grammar")
     return pairs
 
