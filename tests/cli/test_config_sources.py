@@ -164,6 +164,10 @@ def test_seed_threads_logger_and_the_reward_planner_are_set_in_no_yaml_file():
     ("parser", ["method=iml"], "parser_weak", []),
     ("parser_everyday", ["variant=machine"], "parser_everyday",
      ["data.dir=data/machine", "model.max_len=20"]),
+    # the open supervised release (docs/parser.md "Open-lexicon split")
+    ("parser_open", [], "parser", ["variant=open", "data.paraphrases=4300", "optim.epochs=5",
+                                   "run.max_minutes=60", "run.name=parser-open",
+                                   "run.export=runs/parser-open/parser.pt"]),
 ])
 def test_groups_select_what_the_key_overrides_set(name, overrides, other, other_overrides):
     assert (as_dict(stage_configs(name, overrides)["parser"])

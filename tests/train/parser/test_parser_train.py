@@ -224,6 +224,7 @@ def test_the_everyday_recipes_compose_and_export_into_runs(name, expect):
     got = dict(method=c.method, embeddings=c.model.embeddings, emb_dim=c.model.emb_dim)
     assert got == expect
     assert (c.data.dir, c.model.max_len) == ("data/everyday", 24)
+    assert c.data.paraphrases == (4300 if c.method == "supervised" else 0)
     assert c.run.export.startswith("runs/") and c.weak.mine_constructions == (c.method == "iml")
 
 
