@@ -44,14 +44,18 @@ def paraphrases(cfg: Config, train: Sequence[Command], val: Sequence[Command]
     stats = json.loads(require_file(d / "stats.json", "dataset statistics").read_text())
     test = d / "test.jsonl"
     held = val + (load_commands(test, True) if test.is_file() else [])
+    where = f"data.paraphrases={cfg.data.paraphrases} with data.dir={cfg.data.dir}"
+    if "variant" not in stats:
+        raise ConfigError(f"{where}: its stats.json names no grammar (a generated dataset's "
+                          "does)")
     try:
-        phrasings = held_phrasings(stats, held)
+        pairs = grammar_pairs(stats["variant"], cfg.data.paraphrases, cfg.seed,
+                              exclude={c.formula for c in held},
+                              seen={c.sentence for c in train},
+                              negation=stats.get("negation", False),
+                              max_size=cfg.model.max_len, phrasings=held_phrasings(stats, held))
     except ValueError as err:
-        raise ConfigError(f"data.paraphrases with data.dir={cfg.data.dir}: {err}") from None
-    pairs = grammar_pairs(stats["variant"], cfg.data.paraphrases, cfg.seed,
-                          exclude={c.formula for c in held}, seen={c.sentence for c in train},
-                          negation=stats.get("negation", False), max_size=cfg.model.max_len,
-                          phrasings=phrasings)
+        raise ConfigError(f"{where}: {err}") from None
     print(f"paraphrases: {len(pairs)} more training pairs from the {stats['variant']} grammar")
     return pairs
 

@@ -242,3 +242,6 @@ def test_grammar_paraphrases_raise_exact_on_unseen_formulas(tmp_path):
     assert more["best"][0] >= alone["best"][0] + 0.15, (alone["best"], more["best"])  # .25 -> .5
     with pytest.raises(ConfigError, match="only for method=supervised"):
         run_stage("parser", {**base, "method": "iml", "data": {**base["data"], "paraphrases": 5}})
+    (d / "stats.json").write_text("{}")
+    with pytest.raises(ConfigError, match="names no grammar"):
+        run_stage("parser", {**base, "data": {**base["data"], "paraphrases": 5}})
