@@ -187,18 +187,13 @@ def make_env(cfg: EnvConfig, planner: PlannerConfig, seed: int | None = None,
     A top-level function: ``functools.partial(make_env, cfg, planner)`` is the picklable env
     factory that collectors (and their spawned workers) call.
     """
-    if cfg.formulas:
-        source = {"formulas": [parse(f) for f in cfg.formulas]}
-    else:
-        source = {"sampler": TrainingFormulas(cfg)}
-    base = tasks or CraftTaskEnv(
-        **source,
-        batch_size=[cfg.n_envs],
-        horizon=cfg.horizon,
-        max_formulas=cfg.max_formulas,
-        seed=seed,
-        memory=planner.memory_hidden > 0,
-    )
+    base = tasks
+    if base is None:
+        source = ({"formulas": [parse(f) for f in cfg.formulas]} if cfg.formulas
+                  else {"sampler": TrainingFormulas(cfg)})
+        base = CraftTaskEnv(**source, batch_size=[cfg.n_envs], horizon=cfg.horizon,
+                            max_formulas=cfg.max_formulas, seed=seed,
+                            memory=planner.memory_hidden > 0)
     shaping = [RewardShaping(
         cfg.shaping,
         gamma=0.9 if cfg.shaping_gamma is None else cfg.shaping_gamma,
