@@ -159,11 +159,12 @@ class ParseResult:
 
 class Parser:
     """A trained parser: sentences in, :class:`ParseResult` out (``decode``: ``beam`` search
-    of width ``beam``, or ``greedy``, whose n-best is its one formula)."""
+    of width ``beam``, ``greedy``, whose n-best is its one formula, or ``mbr``, the beam with
+    its minimum-Bayes-risk choice by execution first, docs/spec.md §5.11)."""
 
     def __init__(self, model: ParserModel, beam: int = 10, decode: str = "beam"):
-        if decode not in ("beam", "greedy"):
-            raise ValueError(f"unknown decoding {decode!r} (beam, greedy)")
+        if decode not in ("beam", "greedy", "mbr"):
+            raise ValueError(f"unknown decoding {decode!r} (beam, greedy, mbr)")
         if beam < 1:
             raise ValueError(f"the beam width must be >= 1, got {beam}")
         self.model, self.beam, self.decode = model.eval(), beam, decode

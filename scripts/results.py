@@ -10,8 +10,8 @@ Random, Supervised, RL, RL+gen, IML, IML+gen, IML with the episode-end reward
 memory (``weak.describe=1``, beyond the paper), the same with the describer's local search
 around the memory (``weak.edits=4``, beyond the paper), IML+gen with the rational
 demonstrator's reward, the object names learned from the demonstrations, the memory seeded by
-specification mining and ordered by the word-alignment lexicon (``parser-weak.pt``, the
-release; docs/weak.md), the end-to-end seq2seq
+specification mining and ordered by the word-alignment lexicon, long commands learned from
+recombined short ones (``parser-weak.pt``, the release; docs/weak.md), the end-to-end seq2seq
 baseline, the named
 objects (the disjunction of the true formula's atoms: what Exec rewards without any temporal
 meaning) and the true formulas (Plan's ceiling for the planner) with
@@ -51,7 +51,8 @@ ROWS = [("Random", None), ("Supervised", "supervised"), ("RL", "rl"), ("RL+gen",
         ("IML", "iml"), ("IML+gen", "iml-gen"), ("IML, episode-end reward", "iml-end"),
         ("IML+gen, describer-ranked memory", "iml-desc"),
         ("IML+gen, describer + local search", "iml-search"),
-        ("IML+gen, rational reward + named objects + mined memory (+ lexicon: machine)",
+        ("IML+gen, rational reward + named objects + mined memory (+ lexicon + recombination: "
+         "machine)",
          "weak"),
         ("End-to-end baseline", "seq2seq"),
         ("Named objects (OR of the atoms)", "objects"), ("True formulas", "truth")]

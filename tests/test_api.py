@@ -79,6 +79,15 @@ def test_greedy_has_one_candidate(parser):
         Parser(parser.model, beam=0)
 
 
+def test_mbr_puts_its_choice_first_among_the_beams_candidates():
+    weak = Parser.load("weak")
+    mbr = Parser(weak.model, decode="mbr")
+    sentence = "always be around the house or at all times, be near the flag and possess the orange"
+    r, beam = mbr.parse(sentence), weak.parse(sentence)
+    assert r.decoded == weak.model.parse([sentence], mode="mbr")[0]
+    assert {f for f, _ in r.nbest} == {f for f, _ in beam.nbest}  # the same beam, reordered
+
+
 def test_unknown_words_make_a_guess(parser):
     r = parser.parse("eventually take the zqxv and the vvkpq")
     assert r.unknown_words == ("zqxv", "vvkpq") and r.guess

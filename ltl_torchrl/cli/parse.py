@@ -57,7 +57,7 @@ def _arguments() -> argparse.ArgumentParser:
     ap.add_argument("sentence", nargs="*", help="the command (none: JSON lines from stdin)")
     ap.add_argument("--checkpoint", default="supervised",
                     help="parser: a released name or a path (default: %(default)s)")
-    ap.add_argument("--decode", default="beam", choices=("beam", "greedy"))
+    ap.add_argument("--decode", default="beam", choices=("beam", "greedy", "mbr"))
     ap.add_argument("--beam", type=int, default=10, help="beam width, >= 1 (default: 10)")
     ap.add_argument("--execute", action="store_true",
                     help="run the planner on the formula (needs a sentence)")

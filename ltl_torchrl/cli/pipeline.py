@@ -72,7 +72,7 @@ class EvalConfig:
     checkpoint: str = "checkpoints/parser-supervised.pt"
     split: str = "data/machine/test.jsonl"
     planner: str = "checkpoints/planner.pt"  # Plan is skipped (with a note) when missing
-    decode: str = "beam"  # beam | greedy
+    decode: str = "beam"  # beam | greedy | mbr (the beam reranked by execution, docs/spec.md §5.11)
     beam: int = 10
     random: bool = True  # add the Random baseline row
     classes: bool = True  # per-class rows in eval.md

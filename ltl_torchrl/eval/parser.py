@@ -104,7 +104,7 @@ def evaluate(commands: Sequence, *, parser: Parser | None = None,
             preds = parser.parse([c.sentence for c in commands], mode=decode, width=beam,
                                  max_len=max_len, length_penalty=length_penalty,
                                  coverage=coverage)
-            name = f"parser ({decode}{f' {beam}' if decode == 'beam' else ''})"
+            name = f"parser ({decode}{f' {beam}' if decode != 'greedy' else ''})"
         else:
             preds = random_predictions(len(commands), max_len or 20, seed)
             name = "random"
@@ -157,7 +157,9 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
                    help="score the disjunction of each true formula's atoms")
     p.add_argument("--split", required=True, help="a JSON Lines split with formulas")
     p.add_argument("--planner", help="planner checkpoint, for Plan (parser and Random)")
-    p.add_argument("--decode", default="beam", choices=("beam", "greedy"))
+    p.add_argument("--decode", default="beam", choices=("beam", "greedy", "mbr"),
+                   help="beam search, greedy, or the beam reranked by execution (mbr, "
+                        "docs/spec.md §5.11)")
     p.add_argument("--beam", type=int, default=10)
     p.add_argument("--length-penalty", type=float, default=0.0, metavar="ALPHA",
                    help="rescore the beam by GNMT's length penalty (0: off)")

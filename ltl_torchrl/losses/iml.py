@@ -39,7 +39,7 @@ rewarded and offered to the memory: a remembered ``house | (house | house)`` rea
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Sequence, Set
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -150,13 +150,16 @@ class PseudoGold:
         return out
 
     def replay_buffer(self, tokens: torch.Tensor, lengths: torch.Tensor, vocab: Vocabulary,
-                      max_len: int, batch_size: int, weighting: str = "uniform"
+                      max_len: int, batch_size: int, weighting: str = "uniform",
+                      extra: Sequence[tuple[int, Formula]] = (), skip: Set[int] = frozenset()
                       ) -> ReplayBuffer | None:
         """A TorchRL replay buffer with one row per remembered command (sampled without
         replacement): ``tokens``, ``length``, ``command``, ``target [size, max_len + 1]`` and
-        ``weight [size]`` (unused slots repeat the best formula with weight 0).
-        ``None`` while the memory is empty."""
-        rows = self.rows(weighting)
+        ``weight [size]`` (unused slots repeat the best formula with weight 0). ``extra`` adds
+        ``(row of tokens, formula)`` pairs of weight 1 (recombined commands), ``skip`` leaves
+        those commands out. ``None`` when no row is left."""
+        rows = [r for r in self.rows(weighting) if r[0] not in skip]
+        rows += [(c, f, 1.0) for c, f in extra]
         if not rows:
             return None
         commands = sorted({c for c, _, _ in rows})

@@ -13,13 +13,16 @@ decide which join, if any, the command means.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Sequence, Set
+
+import torch
 
 from ltl_torchrl.data.grammar import tokenize
 from ltl_torchrl.ltl import Formula
 from ltl_torchrl.models.parser import Parser
 
 JOINS = ("&", "|")  # the binary operators that join clauses
+JOIN_WORDS = {"&": "and", "|": "or"}  # how :func:`recombine` says each join
 
 
 def clause_cuts(words: Sequence[str], connectives: Sequence[str], max_parts: int = 3
@@ -67,3 +70,38 @@ def composed(parser: Parser, sentences: Sequence[str], connectives: Sequence[str
         out.append(list(dict.fromkeys(f for f in found
                                       if max_size is None or f.size <= max_size)))
     return out
+
+
+def recombine(pairs: Sequence[tuple[str, Formula]], count: int, generator: torch.Generator,
+              max_words: int | None = None, max_size: int | None = None,
+              avoid: Set[str] = frozenset()) -> list[tuple[str, Formula]]:
+    """Up to ``count`` distinct new ``(sentence, formula)`` pairs joined from two of ``pairs``:
+    "A and B" means ``(z_A) & (z_B)``, "A or B" ``(z_A) | (z_B)``. B's formula is never itself a
+    join, so the new sentence reads left to right as a chain of clauses does; none is in
+    ``avoid``, longer than ``max_words`` words or ``max_size`` tokens (the inverse of
+    :func:`clause_cuts`: long commands to learn from, made of short ones).
+
+    >>> from ltl_torchrl.ltl import parse
+    >>> pairs = [("eventually go to the tree", parse("F tree")),
+    ...          ("always hold the pear", parse("G pear"))]
+    >>> [(s, str(f)) for s, f in recombine(pairs, 1, torch.Generator().manual_seed(0))]
+    [('eventually go to the tree or always hold the pear', 'F tree | G pear')]
+    """
+    tails = [i for i, (_, f) in enumerate(pairs) if f.op not in JOINS]
+    out: dict[str, Formula] = {}
+    if len(pairs) < 2 or not tails:
+        return []
+    for _ in range(20 * max(count, 0)):
+        if len(out) == count:
+            break
+        a = int(torch.randint(len(pairs), (), generator=generator))
+        b = tails[int(torch.randint(len(tails), (), generator=generator))]
+        op = JOINS[int(torch.randint(len(JOINS), (), generator=generator))]
+        sentence = f"{pairs[a][0]} {JOIN_WORDS[op]} {pairs[b][0]}"
+        formula = Formula(op, (pairs[a][1], pairs[b][1]))
+        if (a == b or sentence in avoid or sentence in out
+                or (max_words is not None and len(tokenize(sentence)) > max_words)
+                or (max_size is not None and formula.size > max_size)):
+            continue
+        out[sentence] = formula
+    return list(out.items())

@@ -33,11 +33,13 @@ import torch
 from torch import Tensor, nn
 
 from ltl_torchrl.data.grammar import tokenize
+from ltl_torchrl.data.product import TransitionCache
 from ltl_torchrl.envs.formula_mask import FormulaMask, FreeMask
 from ltl_torchrl.ltl import PAD, Formalism, Formula, Vocabulary
 from ltl_torchrl.models.decoder import AttnDecoder, Decoded
 from ltl_torchrl.models.encoder import Encoded, Encoder
 from ltl_torchrl.models.glove import DIM, NAME, GloveMissing, load_glove
+from ltl_torchrl.models.mbr import MBR, mbr_first
 from ltl_torchrl.models.minilm import DIM as MINILM_DIM
 from ltl_torchrl.models.minilm import NAME as MINILM
 from ltl_torchrl.models.minilm import MiniLMMissing, load_minilm
@@ -284,19 +286,36 @@ class Parser(WordModelCheckpoint, nn.Module):
         order = []
         for sentence, row, row_scores in zip(sentences, ids.tolist(), scores.tolist(),
                                              strict=True):
-            want = {self.atom_names[m] for m in map(self.meaning, tokenize(sentence))
-                    if m in self.atom_names}
+            want = self.named_atoms(sentence)
             missing = [s == -math.inf or not want <= self.formulas.decode(t).atoms()
                        for t, s in zip(row, row_scores, strict=True)]
             order.append(sorted(range(len(row)), key=missing.__getitem__))
         index = torch.tensor(order, device=ids.device)
         return ids.gather(1, index[..., None].expand_as(ids)), scores.gather(1, index)
 
+    def named_atoms(self, sentence: str) -> set[str]:
+        """The atoms the sentence's words name (``atom_names``; empty without names)."""
+        return {self.atom_names[m] for m in map(self.meaning, tokenize(sentence))
+                if m in self.atom_names}
+
     @torch.no_grad()
     def nbest(self, sentences: Sequence[str], mode: str = "beam", width: int = 10,
-              named: bool = True, batch_size: int = 256) -> list[list[tuple[Formula, float]]]:
+              named: bool = True, batch_size: int = 256, mbr: MBR | None = None
+              ) -> list[list[tuple[Formula, float]]]:
         """Each sentence's candidates ``(formula, log p(z | x))``, best first, in eval mode:
-        the beam of ``width`` (``named``: :meth:`named_first`) or the greedy parse."""
+        the beam of ``width`` (``named``: :meth:`named_first`), the greedy parse, or (``mbr``)
+        the named-first beam with the minimum-Bayes-risk choice among the candidates that name
+        every named atom (all, if none does) moved to the front (:mod:`~.mbr`, settings
+        ``mbr``)."""
+        if mode == "mbr":
+            cache = TransitionCache()
+            out = []
+            for sentence, row in zip(sentences, self.nbest(sentences, "beam", width, named,
+                                                           batch_size), strict=True):
+                want = self.named_atoms(sentence) if named else set()
+                pool = sum(want <= f.atoms() for f, _ in row) or len(row)
+                out.append(mbr_first(sentence, row, pool, mbr or MBR(), cache))
+            return out
         was = self.training
         self.eval()
         out = []
@@ -312,7 +331,7 @@ class Parser(WordModelCheckpoint, nn.Module):
                     if named:
                         ids, scores = self.named_first(batch, ids, scores)
                 else:
-                    raise ValueError(f"unknown decoding mode {mode!r} (beam, greedy)")
+                    raise ValueError(f"unknown decoding mode {mode!r} (beam, greedy, mbr)")
                 out += [[(self.formulas.decode(t), s) for t, s in zip(row, row_scores,
                                                                       strict=True)
                          if s > -math.inf] for row, row_scores in zip(ids.tolist(),
@@ -326,12 +345,16 @@ class Parser(WordModelCheckpoint, nn.Module):
     def parse(self, sentences: Sequence[str], mode: str = "beam", width: int = 10,
               max_len: int | None = None, batch_size: int = 256, length_penalty: float = 0.0,
               coverage: float = 0.0) -> list[Formula]:
-        """One formula per sentence (``mode``: ``beam``, ``greedy`` or ``sample``; the beam's
-        ``length_penalty`` α and ``coverage`` β: :meth:`AttnDecoder.beam_search`). A single
+        """One formula per sentence (``mode``: ``beam``, ``greedy``, ``sample`` or ``mbr``, the
+        first of :meth:`nbest`'s; the beam's ``length_penalty`` α and ``coverage`` β:
+        :meth:`AttnDecoder.beam_search`, not used by ``mbr``). A single
         string is one sentence (a list of one formula); :class:`ltl_torchrl.Parser` adds the
         n-best and notes."""
         if isinstance(sentences, str):
             sentences = [sentences]
+        if mode == "mbr":
+            return [row[0][0] for row in self.nbest(sentences, "mbr", width,
+                                                    batch_size=batch_size)]
         was = self.training
         self.eval()
         out: list[Formula] = []
@@ -347,7 +370,8 @@ class Parser(WordModelCheckpoint, nn.Module):
                         enc, 1, max_len)
                     ids = dec.tokens
                 else:
-                    raise ValueError(f"unknown decoding mode {mode!r} (beam, greedy, sample)")
+                    raise ValueError(f"unknown decoding mode {mode!r} (beam, greedy, sample, "
+                                     "mbr)")
                 out.extend(self.formulas.decode(row) for row in ids.tolist())
         finally:
             self.train(was)

@@ -158,9 +158,10 @@ def test_seed_threads_logger_and_the_reward_planner_are_set_in_no_yaml_file():
 
 
 @pytest.mark.parametrize("name, overrides, other, other_overrides", [
-    # the open release recipe (docs/weak.md "Recipe": $R $NOLEX data.dir=data/open)
+    # the open release recipe (docs/weak.md "Recipe": $R $NOLEX $NOREC data.dir=data/open)
     ("parser_weak_rational", ["weak=rational", "variant=open"], "parser_weak_rational",
-     ["weak.lexicon=0", "weak.weighting=uniform", "weak.memory_keep=0", "data.dir=data/open"]),
+     ["weak.lexicon=0", "weak.weighting=uniform", "weak.memory_keep=0", "weak.recombine=0",
+      "weak.recombine_long=true", "data.dir=data/open"]),
     ("parser", ["method=iml"], "parser_weak", []),
     ("parser_everyday", ["variant=machine"], "parser_everyday",
      ["data.dir=data/machine", "model.max_len=20"]),

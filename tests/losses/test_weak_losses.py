@@ -100,6 +100,20 @@ def test_pseudo_gold_replay_buffer_rows_and_weighted_loss():
     assert sorted(batch["command"].tolist()) == [0, 1]
     assert sorted(batch["weight"].sum(-1).tolist()) == pytest.approx([1.0, 1.0])
     assert PseudoGold().replay_buffer(tokens, lengths, parser.formulas, 6, 8) is None
+    # recombined rows join with weight 1 on their own token rows; skipped commands drop out
+    tokens3, lengths3 = parser.tokenize(["get the apple", "avoid the tree",
+                                         "get the apple and avoid the tree"])
+    rb = m.replay_buffer(tokens3, lengths3, parser.formulas, 6, batch_size=8,
+                         extra=[(2, parse("F apple & G tree"))], skip={1})
+    rows = rb.sample()
+    assert sorted(rows["command"].tolist()) == [0, 2]
+    joined = rows[rows["command"] == 2]
+    assert joined["weight"][0].tolist() == [1.0, 0.0, 0.0]
+    assert torch.equal(joined["tokens"][0, : int(joined["length"][0])],
+                       tokens3[2, : int(lengths3[2])])
+    assert joined["target"][0, 0].tolist()[:6] == parser.formulas.encode(
+        parse("F apple & G tree"))[:6]
+    assert m.replay_buffer(tokens, lengths, parser.formulas, 6, 8, skip={0, 1}) is None
     # [B, M, L] targets with weights = the same rows flattened (zero-weight slots drop out)
     loss = SupervisedLoss(parser, max_len=6)
     grouped = loss(batch)["loss_parser"].item()

@@ -39,3 +39,30 @@ def test_the_parts_readings_compose_the_truth_of_multi_clause_commands():
                for c, fs in zip(commands, found, strict=True))
     assert hits >= 14  # most of them: the clauses are commands the parser reads
     assert composed(parser, [c.sentence for c in commands], ["xyz"]) == [[]] * 20
+
+
+def test_recombine_joins_two_pairs_left_to_right_and_respects_its_bounds():
+    import torch
+
+    from ltl_torchrl.models.compose import recombine
+    pairs = [("eventually go to the tree", parse("F tree")),
+             ("always hold the pear", parse("G pear")),
+             ("eventually take the apple or go to the flag", parse("F apple | F flag"))]
+    out = recombine(pairs, 12, torch.Generator().manual_seed(0))
+    assert len(out) == len({s for s, _ in out}) >= 8  # distinct
+    said = {f: s for s, f in pairs}
+    for sentence, formula in out:
+        assert formula.op in ("&", "|")
+        head, tail = formula.children
+        assert tail.op not in ("&", "|")  # the tail is never a join: it reads left to right
+        word = {"&": "and", "|": "or"}[formula.op]
+        assert sentence == f"{said[head]} {word} {said[tail]}"
+    again = recombine(pairs, 12, torch.Generator().manual_seed(0))
+    assert again == out  # seeded
+    avoid = {s for s, _ in out[:3]}
+    assert not avoid & {s for s, _ in recombine(pairs, 12, torch.Generator().manual_seed(0),
+                                                avoid=avoid)}
+    short = recombine(pairs, 12, torch.Generator().manual_seed(0), max_words=10, max_size=5)
+    assert short and all(len(s.split()) <= 10 and f.size <= 5 for s, f in short)
+    assert recombine(pairs[2:], 4, torch.Generator()) == []  # one pair: nothing to join
+

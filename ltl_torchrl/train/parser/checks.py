@@ -73,10 +73,15 @@ def check(cfg: Config) -> None:
     if w.compose > 0 and cfg.method != "iml":
         raise ConfigError("weak.compose > 0 offers composed formulas to the IML memory: it "
                           "needs method=iml")
-    if w.compose > 0 and not (w.connectives and all(isinstance(x, str) and x.strip()
-                                                    for x in w.connectives)):
+    if w.recombine < 0:
+        raise ConfigError(f"weak.recombine must be >= 0, got {w.recombine}")
+    if w.recombine > 0 and cfg.method != "iml":
+        raise ConfigError("weak.recombine > 0 joins remembered commands into new IML pseudo-gold "
+                          f"pairs: it needs method=iml, got method={cfg.method}")
+    if (w.compose > 0 or w.recombine > 0) and not (
+            w.connectives and all(isinstance(x, str) and x.strip() for x in w.connectives)):
         raise ConfigError(f"weak.connectives must be a non-empty list of words with "
-                          f"weak.compose > 0, got {list(w.connectives)}")
+                          f"weak.compose or weak.recombine > 0, got {list(w.connectives)}")
     if w.edits > 0 and cfg.method != "iml":
         raise ConfigError("weak.edits > 0 searches around the IML memory: it needs method=iml")
     unknown = sorted(set(w.wraps) - {"F", "G", "X", "!"})

@@ -83,9 +83,15 @@ class WeakConfig:
     #                or more cut at one or two of them, every part parsed (this many beam
     #                readings each), and the parts' readings joined by & and | are rewarded
     #                and offered to the memory (0: off)
-    compose_from: int = 4  # iml compose: the fewest connectives of a command it composes
+    compose_from: int = 4  # iml compose / recombine: the fewest connectives of a long
+    #                command (compose cuts it; recombine joins only shorter ones)
     compose_lexicon: bool = False  # iml compose: the lexicon also learns from the joins
     #                composition offered (false: it skips them)
+    recombine: int = 0  # iml: each fit also trains on this many new commands joined from
+    #                two remembered ones with fewer than `compose_from` connectives: "A and
+    #                B" means (z_A) & (z_B), "A or B" (z_A) | (z_B), z the best formulas (0: off)
+    recombine_long: bool = True  # iml recombine: the commands with `compose_from`
+    #                connectives or more fit their own memory too (false: left out)
     connectives: list[str] = field(default_factory=lambda: ["and", "or"])  # iml compose:
     #                the words that may join two clauses
     mine: int = 0  # iml: mined formulas per command offered to the memory before the first

@@ -1,6 +1,7 @@
-"""How the IML memory of weak supervision is seeded and ranked (``train.parser.weak``):
-mined, parser-ranked, clause-composed and beam-searched formulas, and ranks that add
-``λ log p(x | z)`` of a describer or of the word-alignment lexicon to ``log R``."""
+"""How the IML memory of weak supervision is seeded, ranked and extended
+(``train.parser.weak``): mined, parser-ranked, clause-composed and beam-searched formulas,
+ranks that add ``λ log p(x | z)`` of a describer or of the word-alignment lexicon to
+``log R``, and the recombined commands the parser also learns from."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from ltl_torchrl.losses.iml import Prior, PseudoGold
 from ltl_torchrl.ltl import Formula, Vocabulary
 from ltl_torchrl.ltl.mining import mine
 from ltl_torchrl.ltl.tokens import PAD
-from ltl_torchrl.models.compose import composed
+from ltl_torchrl.models.compose import composed, recombine
 from ltl_torchrl.models.describer import Describer
 from ltl_torchrl.models.lexicon import Lexicon
 from ltl_torchrl.models.parser import Parser
@@ -116,11 +117,26 @@ def rerank_round(memory: PseudoGold, rewards: FormulaRewards, parser: Parser,
 
 
 def composed_commands(sentences: Sequence[str], cfg: Config) -> list[int]:
-    """The commands :func:`compose_round` composes: ``weak.compose_from`` connectives or
-    more."""
+    """The long commands, which :func:`compose_round` composes and :func:`recombined` does not
+    join: ``weak.compose_from`` connectives or more."""
     w = cfg.weak
     return [c for c, s in enumerate(sentences)
             if sum(x in w.connectives for x in tokenize(s)) >= w.compose_from]
+
+
+def recombined(memory: PseudoGold, sentences: Sequence[str], cfg: Config,
+               generator: torch.Generator) -> list[tuple[str, Formula]]:
+    """``weak.recombine`` new pseudo-gold pairs joined from two remembered commands with fewer
+    than ``weak.compose_from`` connectives, each read as its best formula
+    (``models.compose.recombine``, docs/spec.md §5.8 "Recombination"): the parser reads a long
+    command as the short ones it is made of, from pairs whose structure is right by
+    construction. No new sentence is a training one or longer than the longest."""
+    long = set(composed_commands(sentences, cfg))
+    pairs = [(sentences[c], memory.formulas(c, 1)[0][0]) for c in sorted(memory.memory)
+             if c not in long]
+    return recombine(pairs, cfg.weak.recombine, generator,
+                     max_words=max(len(tokenize(s)) for s in sentences),
+                     max_size=cfg.model.max_len, avoid=set(sentences))
 
 
 def compose_round(memory: PseudoGold, rewards: FormulaRewards, parser: Parser,

@@ -38,6 +38,8 @@ reach it after every update.
   command's named atoms first, and the exported parser keeps the names, so its beam returns
   first the formulas that name them all (``Parser.named_first``). With ``weak.beam`` k > 0,
   from the second epoch on the parser's k-beam over every command joins the memory, rewarded.
+With ``weak.recombine`` n > 0, each fit also trains on n commands joined from two remembered
+short ones ("A and B" -> ``(z_A) & (z_B)``, :func:`~ltl_torchrl.train.parser.memory.recombined`).
 
 Schedules per epoch: the curriculum on the sampling budget (``budget_start`` tokens, +
 ``budget_step`` every ``budget_every`` epochs), ε from ``epsilon`` to ``epsilon_final``, α
@@ -57,6 +59,7 @@ import time
 import warnings
 from collections.abc import Sequence
 
+import torch
 from tensordict import TensorDict
 
 from ltl_torchrl.collectors import make_collector
@@ -95,12 +98,14 @@ from ltl_torchrl.train.parser.loop import (
 from ltl_torchrl.train.parser.memory import (
     beam_round,
     compose_round,
+    composed_commands,
     describer_prior,
     fit_lexicon,
     lexicon_prior,
     mine_round,
     named_pools,
     prior_rank,
+    recombined,
     rerank_round,
 )
 from ltl_torchrl.train.parser.workers import collector_workers, parse_envs
@@ -271,6 +276,7 @@ def train(cfg: Config) -> dict:
     pools: list[list[Formula]] = []  # named_pools, mined when first needed (and on resume)
     joined: set[tuple[int, Formula]] = set()  # (command, formula) pairs composition offered:
     lexicon_skip = frozenset() if w.compose_lexicon else joined  # the lexicon skips them
+    long_commands = frozenset(composed_commands(sentences, cfg))
 
     def train_epoch(epoch: int, optim) -> dict[str, float]:
         s = schedule(cfg, epoch)
@@ -284,10 +290,18 @@ def train(cfg: Config) -> dict:
             for k, v in d.items():
                 sums[k] = sums.get(k, 0.0) + v / n
 
-        def fit(loss_fn, fit_params) -> None:
-            """``fit_passes`` passes of ``loss_fn`` over the memory's pseudo-gold rows."""
-            rb = memory.replay_buffer(tokens, lengths, parser.formulas, cfg.model.max_len,
-                                      cfg.optim.batch_size, w.weighting)
+        def fit(loss_fn, fit_params, joined_pairs=()) -> None:
+            """``fit_passes`` passes of ``loss_fn`` over the memory's pseudo-gold rows (and the
+            recombined ``joined_pairs``, without the long commands' rows unless
+            ``weak.recombine_long``)."""
+            x, n, extra, skip = tokens, lengths, [], frozenset()
+            if joined_pairs:
+                x, n = (t.cpu() for t in parser.tokenize(
+                    sentences + [s for s, _ in joined_pairs]))
+                extra = [(len(sentences) + i, f) for i, (_, f) in enumerate(joined_pairs)]
+                skip = frozenset() if w.recombine_long else long_commands
+            rb = memory.replay_buffer(x, n, parser.formulas, cfg.model.max_len,
+                                      cfg.optim.batch_size, w.weighting, extra, skip)
             if rb is None:
                 return
             steps = math.ceil(len(rb) / cfg.optim.batch_size)
@@ -344,9 +358,14 @@ def train(cfg: Config) -> dict:
                 fit_lexicon(lexicon, memory, ids, lexicon_skip)
                 memory.rescore(rank)
                 sums["lexicon_s"] = time.monotonic() - t0
+            pairs = []
+            if w.recombine:  # long commands made of short ones, read as their memories
+                pairs = recombined(memory, sentences, cfg,
+                                   torch.Generator().manual_seed(cfg.seed * 7919 + epoch))
+                sums["recombined"] = float(len(pairs))
             t0 = time.monotonic()
             iml_loss.gen_coeff = s["gen_coeff"]
-            fit(iml_loss, parser_params)
+            fit(iml_loss, parser_params, pairs)
             sums["fit_s"] = time.monotonic() - t0
             add({"memory_coverage": memory.coverage(len(train_cmds)),
                  "memory_formulas": float(sum(len(v) for v in memory.memory.values()))}, 1)

@@ -35,3 +35,43 @@ def cfg(data_dir, out, name, **over):
     for k, v in over.items():
         base[k] = {**base.get(k, {}), **v} if isinstance(v, dict) else v
     return base
+
+
+def write_joined_commands(d, commands, n, seed=0, demos=2):
+    """``d/val.jsonl``: ``n`` commands "A and B" / "A or B" joined from two of ``commands``
+    (single-clause ones), meaning ``(z_A) & (z_B)`` / ``(z_A) | (z_B)``, with ``demos`` oracle
+    demonstrations each: long commands that only the short ones' meanings explain."""
+    import random
+
+    import torch
+
+    from ltl_torchrl.data import Command, Demo
+    from ltl_torchrl.data.oracle import solve_batch
+    from ltl_torchrl.envs.layout import sample_layout
+    from ltl_torchrl.envs.maps import layout_to_maps
+    from ltl_torchrl.ltl import Formula, accepts, ground
+    from ltl_torchrl.ltl.symbols import BASE_ATOMS
+
+    rng, gen = random.Random(seed), torch.Generator().manual_seed(seed)
+    out, seen = [], set()
+    while len(out) < n:
+        a, b = rng.sample(commands, 2)
+        op = rng.choice("&|")
+        sentence = f"{a.sentence} {'and' if op == '&' else 'or'} {b.sentence}"
+        formula = Formula(op, (a.parsed, b.parsed))
+        if sentence in seen:
+            continue
+        need = torch.tensor([[x in formula.atoms() for x in BASE_ATOMS]] * 8)
+        layout = sample_layout(8, gen, required=need)
+        found = [(m, s) for m, s in zip(layout_to_maps(*layout),
+                                        solve_batch([ground(formula)] * 8, layout, gen),
+                                        strict=True)
+                 if s is not None and not s.at_start and accepts(ground(formula), s.trace)]
+        if len(found) < demos:
+            continue
+        seen.add(sentence)
+        out.append(Command(f"joined-{len(out)}", sentence,
+                           tuple(Demo(m, tuple(s.actions), tuple(map(tuple, s.trace)))
+                                 for m, s in found[:demos]), str(formula)))
+    write_commands(d / "val.jsonl", out)
+    return out

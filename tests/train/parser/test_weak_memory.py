@@ -19,6 +19,7 @@ from ltl_torchrl.train.parser.memory import (
     composed_commands,
     fit_lexicon,
     named_pools,
+    recombined,
     rerank_round,
 )
 
@@ -116,3 +117,26 @@ def test_the_lexicon_learns_from_the_memory_but_the_joins_composition_offered():
     assert fitted[0] == ([[3, 4], [5, 6]], [[parse("F tree")], [parse("F pear")]])
     fit_lexicon(Recorder(), memory, words)  # nothing skipped
     assert fitted[1][0] == words and len(fitted[1][1][1]) == 2
+
+
+def test_recombined_joins_the_short_commands_best_formulas_only():
+    sentences = ["eventually go to the tree", "always hold the pear",
+                 "at some point take the apple",
+                 "go to the flag and hold the pear and take the apple or go to the house"]
+    memory = PseudoGold(size=1, keep=4)
+    memory.update([0, 0, 1, 2, 3], [parse("F tree"), parse("G tree"), parse("G pear"),
+                                    parse("F apple"), parse("F flag")], [0.9, 0.1, 1, 1, 1])
+    cfg = Config(method="iml")
+    cfg.weak.recombine, cfg.weak.compose_from = 40, 3
+    pairs = recombined(memory, sentences, cfg, torch.Generator().manual_seed(0))
+    assert pairs and len(pairs) <= 40
+    best = {sentences[0]: parse("F tree"), sentences[1]: parse("G pear"),
+            sentences[2]: parse("F apple")}
+    for sentence, formula in pairs:  # the long command (3 connectives) is never a part
+        assert sentences[3] not in sentence and parse("G tree") not in formula.children
+        head, tail = formula.children
+        assert best[sentence[: sentence.index(" and " if formula.op == "&" else " or ")]] \
+            == head
+        assert sentence.endswith(next(s for s, f in best.items() if f == tail))
+        assert len(sentence.split()) <= max(len(s.split()) for s in sentences)
+    assert pairs == recombined(memory, sentences, cfg, torch.Generator().manual_seed(0))

@@ -6,7 +6,7 @@ import json
 
 import pytest
 import torch
-from _weak_tiny import TINY_COMMANDS, cfg, write_tiny_commands
+from _weak_tiny import TINY_COMMANDS, cfg, write_joined_commands, write_tiny_commands
 
 from ltl_torchrl.data import generate, write_commands
 from ltl_torchrl.ltl.symbols import BASE_ATOMS
@@ -137,6 +137,31 @@ def test_without_formulas_drops_formula_and_class(data_dir):
     assert all(c.formula is None and c.cls is None and c.demos for c in commands)
 
 
+@pytest.fixture(scope="module")
+def joined_dir(tmp_path_factory):
+    """Train: the tiny commands; val: 16 commands joined from two single-clause ones."""
+    from ltl_torchrl.data import load_commands
+
+    d = write_tiny_commands(tmp_path_factory.mktemp("joined"))
+    short = [c for c in load_commands(d / "train.jsonl") if c.parsed.op not in ("&", "|")]
+    write_joined_commands(d, short, 16)
+    return d
+
+
+def test_recombined_commands_teach_the_joins_of_the_short_ones(joined_dir, tmp_path):
+    """The same IML run with and without recombination: only the first reads commands that
+    join two training commands, which it never saw joined."""
+    weak = {"reward": "rational", "early_factor": 0.01, "mine": 8, "select": "reward"}
+    best = {}
+    for n in (0, 48):
+        result = run_stage("parser", cfg(joined_dir, tmp_path, f"recombine{n}",
+                                         weak={**weak, "recombine": n}))
+        best[n] = max(h["val/exec"] for h in result["history"])
+        if n:
+            assert all(h["train/recombined"] > 0 for h in result["history"])
+    assert best[48] >= best[0] + 0.25, best
+
+
 def test_rerun_resumes_with_the_memory(data_dir, tmp_path, capsys):
     first = run_stage("parser", cfg(data_dir, tmp_path, "resume", optim={"epochs": 2}))
     state = torch.load(tmp_path / "resume" / "checkpoint.pt", weights_only=False)["state"]
@@ -207,6 +232,9 @@ def test_a_resumed_run_ends_where_an_uninterrupted_one_does(data_dir, tmp_path, 
     (dict(weak={"compose": 1, "compose_from": 0}), "weak.compose must be"),
     (dict(method="reinforce", weak={"compose": 1}), "needs method=iml"),
     (dict(method="iml", weak={"compose": 1, "connectives": []}), "weak.connectives must be"),
+    (dict(weak={"recombine": -1}), "weak.recombine must be"),
+    (dict(method="reinforce", weak={"recombine": 8}), "needs method=iml"),
+    (dict(method="iml", weak={"recombine": 8, "connectives": []}), "weak.connectives must be"),
     (dict(model={"embeddings": "minilm", "emb_dim": 384}, collector={"kind": "multisync"}),
      "needs collector.kind=single"),
 ])
