@@ -13,3 +13,6 @@ weak:
   weighting: best           # the parser trains on each command's first formula
   recombine: 1000           # + 1,000 commands joined from two short ones ("A and B": z_A & z_B)
   recombine_long: false     # ... in place of the long commands' own memories
+
+optim:
+  epochs: 4                 # the release's; the 11-minute budget still stops a slower machine

@@ -161,7 +161,7 @@ def test_seed_threads_logger_and_the_reward_planner_are_set_in_no_yaml_file():
     # the open release recipe (docs/weak.md "Recipe": $R $NOLEX $NOREC data.dir=data/open)
     ("parser_weak_rational", ["weak=rational", "variant=open"], "parser_weak_rational",
      ["weak.lexicon=0", "weak.weighting=uniform", "weak.memory_keep=0", "weak.recombine=0",
-      "weak.recombine_long=true", "data.dir=data/open"]),
+      "weak.recombine_long=true", "optim.epochs=30", "data.dir=data/open"]),
     ("parser", ["method=iml"], "parser_weak", []),
     ("parser_everyday", ["variant=machine"], "parser_everyday",
      ["data.dir=data/machine", "model.max_len=20"]),
