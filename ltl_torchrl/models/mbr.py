@@ -81,4 +81,3 @@ def mbr_first(sentence: str, candidates: Sequence[tuple[Formula, float]], pool: 
              + mbr.covered * ((acc.T * p).sum(1) + 1e-3).log())
     best = int(torch.argmax(score))  # the first of equals
     return [candidates[best], *(c for i, c in enumerate(candidates) if i != best)]
-

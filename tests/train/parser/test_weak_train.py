@@ -179,6 +179,7 @@ def test_rerun_resumes_with_the_memory(data_dir, tmp_path, capsys):
     ("iml", {"reward": "rational", "mine": 8, "lexicon": 1.0}),  # the lexicon refits on resume
     ("iml", {"reward": "rational", "mine": 8, "lexicon": 1.0, "compose": 1,  # ... skipping the
              "compose_from": 1}),                                           # pairs composed
+    ("iml", {"reward": "rational", "mine": 8, "recombine": 16}),  # joins drawn per epoch
 ])
 def test_a_resumed_run_ends_where_an_uninterrupted_one_does(data_dir, tmp_path, method, weak):
     """5 commands a batch over 12: every epoch ends inside a pass over the commands, whose
