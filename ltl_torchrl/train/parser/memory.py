@@ -125,13 +125,12 @@ def composed_commands(sentences: Sequence[str], cfg: Config) -> list[int]:
 
 
 def recombined(memory: PseudoGold, sentences: Sequence[str], cfg: Config,
-               generator: torch.Generator) -> list[tuple[str, Formula]]:
-    """``weak.recombine`` new pseudo-gold pairs joined from two remembered commands with fewer
-    than ``weak.compose_from`` connectives, each read as its best formula
+               generator: torch.Generator, long: Set[int]) -> list[tuple[str, Formula]]:
+    """``weak.recombine`` new pseudo-gold pairs joined from two remembered commands not in
+    ``long`` (:func:`composed_commands`), each read as its best formula
     (``models.compose.recombine``, docs/spec.md §5.8 "Recombination"): the parser reads a long
     command as the short ones it is made of, from pairs whose structure is right by
     construction. No new sentence is a training one or longer than the longest."""
-    long = set(composed_commands(sentences, cfg))
     pairs = [(sentences[c], memory.formulas(c, 1)[0][0]) for c in sorted(memory.memory)
              if c not in long]
     return recombine(pairs, cfg.weak.recombine, generator,

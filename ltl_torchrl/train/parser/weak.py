@@ -361,7 +361,8 @@ def train(cfg: Config) -> dict:
             pairs = []
             if w.recombine:  # long commands made of short ones, read as their memories
                 pairs = recombined(memory, sentences, cfg,
-                                   torch.Generator().manual_seed(cfg.seed * 7919 + epoch))
+                                   torch.Generator().manual_seed(cfg.seed * 7919 + epoch),
+                                   long_commands)
                 sums["recombined"] = float(len(pairs))
             t0 = time.monotonic()
             iml_loss.gen_coeff = s["gen_coeff"]

@@ -128,7 +128,9 @@ def test_recombined_joins_the_short_commands_best_formulas_only():
                                     parse("F apple"), parse("F flag")], [0.9, 0.1, 1, 1, 1])
     cfg = Config(method="iml")
     cfg.weak.recombine, cfg.weak.compose_from = 40, 3
-    pairs = recombined(memory, sentences, cfg, torch.Generator().manual_seed(0))
+    long = set(composed_commands(sentences, cfg))
+    assert long == {3}
+    pairs = recombined(memory, sentences, cfg, torch.Generator().manual_seed(0), long)
     assert pairs and len(pairs) <= 40
     best = {sentences[0]: parse("F tree"), sentences[1]: parse("G pear"),
             sentences[2]: parse("F apple")}
@@ -139,4 +141,4 @@ def test_recombined_joins_the_short_commands_best_formulas_only():
             == head
         assert sentence.endswith(next(s for s, f in best.items() if f == tail))
         assert len(sentence.split()) <= max(len(s.split()) for s in sentences)
-    assert pairs == recombined(memory, sentences, cfg, torch.Generator().manual_seed(0))
+    assert pairs == recombined(memory, sentences, cfg, torch.Generator().manual_seed(0), long)
