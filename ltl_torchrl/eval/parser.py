@@ -11,7 +11,8 @@
         --by construction --by novelty
 
 A parser checkpoint is decoded with masked beam search (``--decode``, ``--beam``; the beam
-rescored with ``--length-penalty`` / ``--coverage``, GNMT's penalties, off by default) and scored
+rescored with ``--length-penalty`` / ``--coverage``, GNMT's penalties, off by default; ``--decode
+mbr`` reranks it by execution with weights ``--mbr-cover`` λ, ``--mbr-covered`` μ) and scored
 by Exec / Seq / Exact (+ Plan with ``--planner``); ``--random`` scores uniformly drawn valid
 formulas (the Random baseline), ``--truth`` the true formulas (Plan's ceiling for a planner),
 ``--objects`` the disjunction of the true formula's atoms ("reach one of the named objects":
@@ -46,6 +47,7 @@ from ltl_torchrl.eval.metrics import (
 from ltl_torchrl.ltl import Atom, Formula, Vocabulary, disj
 from ltl_torchrl.models import Parser, load_planner
 from ltl_torchrl.models.glove import GloveMissing
+from ltl_torchrl.models.mbr import MBR
 from ltl_torchrl.models.minilm import MiniLMMissing
 from ltl_torchrl.models.seq2seq import Seq2SeqAgent
 from ltl_torchrl.runtime import CheckpointError, load_checkpoint
@@ -73,11 +75,12 @@ def evaluate(commands: Sequence, *, parser: Parser | None = None,
              agent: Seq2SeqAgent | None = None, planner=None, decode: str = "beam",
              beam: int = 10, max_len: int | None = None, seed: int = 0,
              gold: str | None = None, length_penalty: float = 0.0, coverage: float = 0.0,
-             groups: dict[str, list[str]] | None = None) -> dict:
+             groups: dict[str, list[str]] | None = None, mbr: MBR | None = None) -> dict:
     """The report of one model (``parser``), the seq2seq ``agent``, formulas made from the gold
     ones (``gold="truth"``: the true formulas, the planner's ceiling for Plan; ``"objects"``:
     their :func:`named_objects`), or Random (none of these). ``length_penalty`` and
-    ``coverage`` rescore the parser's beam (``AttnDecoder.beam_search``); ``groups`` are
+    ``coverage`` rescore the parser's beam (``AttnDecoder.beam_search``); ``mbr`` are the
+    settings of ``decode="mbr"`` (default :class:`~ltl_torchrl.models.mbr.MBR`); ``groups`` are
     :func:`score_predictions`'s.
 
     Raises ``ValueError`` for a beam or a length budget below 1 (``max_len=None``: the
@@ -103,7 +106,7 @@ def evaluate(commands: Sequence, *, parser: Parser | None = None,
         elif parser is not None:
             preds = parser.parse([c.sentence for c in commands], mode=decode, width=beam,
                                  max_len=max_len, length_penalty=length_penalty,
-                                 coverage=coverage)
+                                 coverage=coverage, mbr=mbr)
             name = f"parser ({decode}{f' {beam}' if decode != 'greedy' else ''})"
         else:
             preds = random_predictions(len(commands), max_len or 20, seed)
@@ -160,6 +163,12 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--decode", default="beam", choices=("beam", "greedy", "mbr"),
                    help="beam search, greedy, or the beam reranked by execution (mbr, "
                         "docs/spec.md §5.11)")
+    p.add_argument("--mbr-cover", type=float, default=MBR.cover, metavar="LAMBDA",
+                   help="mbr: weight of how likely the other readings' demonstrations are "
+                        "accepted (Exec's question)")
+    p.add_argument("--mbr-covered", type=float, default=MBR.covered, metavar="MU",
+                   help="mbr: weight of how likely the reading's own demonstrations satisfy "
+                        "the others (Plan's question)")
     p.add_argument("--beam", type=int, default=10)
     p.add_argument("--length-penalty", type=float, default=0.0, metavar="ALPHA",
                    help="rescore the beam by GNMT's length penalty (0: off)")
@@ -180,6 +189,7 @@ def run(args: argparse.Namespace) -> dict:
     gold = [g for g in GOLD if getattr(args, g)]  # the --truth / --objects flags
     if bool(args.checkpoint) + bool(args.random) + len(gold) != 1:
         raise ValueError("give one of --checkpoint PATH, --random, --truth, --objects")
+    mbr = MBR(cover=args.mbr_cover, covered=args.mbr_covered)
     commands = load_commands(args.split, require_formula=True)
     groups = groupings(commands, args.split, args.by)
     paths = args.checkpoint or [None]
@@ -193,7 +203,7 @@ def run(args: argparse.Namespace) -> dict:
                           beam=args.beam, max_len=args.max_len, seed=args.seed,
                           gold=gold[0] if gold else None,
                           length_penalty=args.length_penalty, coverage=args.coverage,
-                          groups=groups)
+                          groups=groups, mbr=mbr)
         report.update(split=args.split, checkpoint=path, planner=args.planner)
         reports.append(report)
     several = len(reports) > 1

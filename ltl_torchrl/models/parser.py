@@ -344,17 +344,17 @@ class Parser(WordModelCheckpoint, nn.Module):
     @torch.no_grad()
     def parse(self, sentences: Sequence[str], mode: str = "beam", width: int = 10,
               max_len: int | None = None, batch_size: int = 256, length_penalty: float = 0.0,
-              coverage: float = 0.0) -> list[Formula]:
+              coverage: float = 0.0, mbr: MBR | None = None) -> list[Formula]:
         """One formula per sentence (``mode``: ``beam``, ``greedy``, ``sample`` or ``mbr``, the
-        first of :meth:`nbest`'s; the beam's ``length_penalty`` α and ``coverage`` β:
-        :meth:`AttnDecoder.beam_search`, not used by ``mbr``). A single
+        first of :meth:`nbest`'s, with settings ``mbr``; the beam's ``length_penalty`` α and
+        ``coverage`` β: :meth:`AttnDecoder.beam_search`, not used by ``mbr``). A single
         string is one sentence (a list of one formula); :class:`ltl_torchrl.Parser` adds the
         n-best and notes."""
         if isinstance(sentences, str):
             sentences = [sentences]
         if mode == "mbr":
             return [row[0][0] for row in self.nbest(sentences, "mbr", width,
-                                                    batch_size=batch_size)]
+                                                    batch_size=batch_size, mbr=mbr)]
         was = self.training
         self.eval()
         out: list[Formula] = []

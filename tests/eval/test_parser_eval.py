@@ -20,6 +20,8 @@ LINE = {"sentence": "eventually take the apple", "formula": "F apple", "demos": 
     (["--max-len", "0"], "the formula length budget (max_len) must be at least 1, got 0"),
     (["--decode", "greedy", "--max-len", "-1"],
      "the formula length budget (max_len) must be at least 1, got -1"),
+    (["--decode", "mbr", "--mbr-cover", "-1"],
+     "MBR needs maps >= 1 and weights >= 0, got MBR(maps=32, cover=-1.0, covered=0.0, seed=0)"),
 ])
 def test_decoding_settings_below_one_are_refused(tmp_path, capsys, flags, words):
     split = tmp_path / "split.jsonl"

@@ -170,3 +170,18 @@ def test_committed_planners_reproduce_the_success_recorded_beside_them(name):
                                                   None), seed=2020)
     for cls, row in result["per_class"].items():
         assert row["success_rate"] == pytest.approx(recorded[f"eval/{cls}"], abs=1e-9), cls
+
+
+def test_the_constructions_set_holds_100_held_out_sequences_and_untils():
+    """``checkpoints/planner_heldout_constructions.jsonl`` (docs/planner.md "Held-out sets"):
+    each item's class is its shape, each formula distinct and held out of planner training."""
+    from ltl_torchrl.eval.planner import items_from_split
+    from ltl_torchrl.ltl import construction, parse
+    from ltl_torchrl.train.planner.utils import EnvConfig, is_heldout
+
+    items = items_from_split(REPO / "checkpoints/planner_heldout_constructions.jsonl", None)
+    formulas = [parse(it.formula) for it in items]
+    assert [it.cls for it in items] == ["sequence"] * 100 + ["until"] * 100
+    assert [construction(f) for f in formulas] == [it.cls for it in items]
+    assert len(set(formulas)) == 200
+    assert all(is_heldout(f, EnvConfig().heldout_fraction) for f in formulas)

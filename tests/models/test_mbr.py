@@ -45,3 +45,18 @@ def test_mbr_decoding_raises_the_weak_parsers_exec():
         execs[mode] = sum(executes(p, [d.trace for d in c.demos])
                           for p, c in zip(preds, commands, strict=True)) / len(commands)
     assert execs["mbr"] >= execs["beam"] + 0.02, execs
+
+
+def test_mbr_without_weights_is_the_beam_and_a_larger_cover_accepts_no_fewer_demos():
+    commands = [c for split in generate(num_commands=60, demos=3, seed=12).splits.values()
+                for c in split]
+    parser = load_parser(REPO_ROOT / "checkpoints" / "parser-weak.pt")
+    sentences = [c.sentence for c in commands]
+    beam = parser.parse(sentences, mode="beam")
+    assert parser.parse(sentences, mode="mbr", mbr=MBR(cover=0)) == beam
+    execs = {}
+    for cover in (8, 32):
+        preds = parser.parse(sentences, mode="mbr", mbr=MBR(cover=cover))
+        execs[cover] = sum(executes(p, [d.trace for d in c.demos])
+                           for p, c in zip(preds, commands, strict=True))
+    assert execs[32] >= execs[8], execs
