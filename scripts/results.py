@@ -11,7 +11,8 @@ memory (``weak.describe=1``, beyond the paper), the same with the describer's lo
 around the memory (``weak.edits=4``, beyond the paper), IML+gen with the rational
 demonstrator's reward, the object names learned from the demonstrations, the memory seeded by
 specification mining and ordered by the word-alignment lexicon, long commands learned from
-recombined short ones (``parser-weak.pt``, the release; docs/weak.md), the end-to-end seq2seq
+recombined short ones (``parser-weak.pt``, the release; on the open split without those two,
+every word read by its frozen GloVe vector; docs/weak.md), the end-to-end seq2seq
 baseline, the named
 objects (the disjunction of the true formula's atoms: what Exec rewards without any temporal
 meaning) and the true formulas (Plan's ceiling for the planner) with
@@ -51,8 +52,8 @@ ROWS = [("Random", None), ("Supervised", "supervised"), ("RL", "rl"), ("RL+gen",
         ("IML", "iml"), ("IML+gen", "iml-gen"), ("IML, episode-end reward", "iml-end"),
         ("IML+gen, describer-ranked memory", "iml-desc"),
         ("IML+gen, describer + local search", "iml-search"),
-        ("IML+gen, rational reward + named objects + mined memory (+ lexicon + recombination: "
-         "machine)",
+        ("IML+gen, rational reward + named objects + mined memory (machine: + lexicon + "
+         "recombination; open: frozen GloVe)",
          "weak"),
         ("End-to-end baseline", "seq2seq"),
         ("Named objects (OR of the atoms)", "objects"), ("True formulas", "truth")]

@@ -9,7 +9,7 @@ model:
   enc_hidden: 64
   dec_hidden: 128
   attn_dim: 64
-  embeddings: finetune      # the released weak parsers' (frozen: one open seed, docs/parser.md)
+  embeddings: finetune      # the machine weak release's (the open one: frozen, parser_weak_open)
 
 optim:
   lr: 2.0e-3

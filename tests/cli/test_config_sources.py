@@ -162,6 +162,10 @@ def test_seed_threads_logger_and_the_reward_planner_are_set_in_no_yaml_file():
     ("parser_weak_rational", ["weak=rational", "variant=open"], "parser_weak_rational",
      ["weak.lexicon=0", "weak.weighting=uniform", "weak.memory_keep=0", "weak.recombine=0",
       "weak.recombine_long=true", "optim.epochs=30", "data.dir=data/open"]),
+    # the open weak release (docs/weak.md "Recipe"): that recipe, frozen GloVe, 6 epochs
+    ("parser_weak_open", [], "parser_weak_rational",
+     ["weak=rational", "variant=open", "model.embeddings=frozen", "optim.epochs=6",
+      "run.max_minutes=60", "run.name=parser-weak-open"]),
     ("parser", ["method=iml"], "parser_weak", []),
     ("parser_everyday", ["variant=machine"], "parser_everyday",
      ["data.dir=data/machine", "model.max_len=20"]),
