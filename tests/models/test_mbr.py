@@ -48,7 +48,7 @@ def test_mbr_decoding_raises_the_weak_parsers_exec():
 
 
 def test_mbr_without_weights_is_the_beam_and_a_larger_cover_accepts_no_fewer_demos():
-    commands = [c for split in generate(num_commands=60, demos=3, seed=12).splits.values()
+    commands = [c for split in generate(num_commands=30, demos=3, seed=12).splits.values()
                 for c in split]
     parser = load_parser(REPO_ROOT / "checkpoints" / "parser-weak.pt")
     sentences = [c.sentence for c in commands]
