@@ -72,7 +72,7 @@ def mbr_first(sentence: str, candidates: Sequence[tuple[Formula, float]], pool: 
     """``candidates`` (``(formula, log p)``, best first) with the MBR choice among the first
     ``pool`` moved to the front, the others in their order."""
     pool = min(pool, len(candidates))
-    if pool < 2:
+    if pool < 2 or mbr.cover == mbr.covered == 0:  # nothing to choose, or log p alone: the order
         return list(candidates)
     generator = torch.Generator().manual_seed(zlib.crc32(sentence.encode()) ^ mbr.seed)
     acc = acceptance([f for f, _ in candidates[:pool]], mbr.maps, generator, cache)
