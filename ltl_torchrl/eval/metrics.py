@@ -80,11 +80,11 @@ def plan_episodes(planner, predictions: Sequence[Formula | None], commands: Sequ
 
 
 def construction_label(formula: Formula, cls: str | None) -> str:
-    """``until`` or ``sequence`` when a part of ``formula`` has that shape
-    (``ltl.construction``; ``until`` first), else the command's class (its syntactic class
-    when it has none, else ``general``)."""
+    """``until``, ``sequence`` or ``avoid`` when a part of ``formula`` has that shape
+    (``ltl.construction``, first in that order), else the command's class (its syntactic
+    class when it has none, else ``general``)."""
     parts = {construction(f) for f in formula.subformulas()}
-    found = next((c for c in ("until", "sequence") if c in parts), None)
+    found = next((c for c in ("until", "sequence", "avoid") if c in parts), None)
     return found or cls or syntactic_class(formula) or "general"
 
 

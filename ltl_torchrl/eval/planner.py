@@ -9,8 +9,8 @@
   docs/spec.md §2.5 rules, objects the formula names always placed; the formula must not hold
   at step 0). A formula with no such map among the candidates drawn is reported under
   ``skipped``. Classes
-  are the syntactic ones (``ltl.syntactic_class``), then the everyday grammar's constructions
-  (``ltl.construction``: ``sequence``, ``until``), else ``general``.
+  are the everyday grammar's constructions (``ltl.construction``: ``sequence``, ``until``,
+  ``avoid``), then the syntactic ones (``ltl.syntactic_class``), else ``general``.
 - ``--split FILE``: JSON Lines with ``formula``, ``class`` (optional) and ``demos: [{"map": ...},
   ...]`` (a dataset split such as ``data/machine/test.jsonl``, or the held-out sets a planner run
   writes to ``runs/<name>/heldout.jsonl``); every demo map is one episode (at most
@@ -104,7 +104,7 @@ def items_from_formulas(path: str | Path, episodes: int, seed: int,
             skipped.append(f"{path}:{number}: {text}")
             continue
         f = parse(text)
-        cls = syntactic_class(f) or construction(f) or GENERAL
+        cls = construction(f) or syntactic_class(f) or GENERAL
         items += [EvalItem(text, cls, m, actions) for m, actions in hits]
     return items, skipped
 
@@ -136,7 +136,7 @@ def items_from_split(path: str | Path, episodes: int | None) -> list[EvalItem]:
         if not maps:
             raise EvalError(f"{where}: no demos")
         f = parse(formula)
-        cls = obj.get("class") or syntactic_class(f) or construction(f) or GENERAL
+        cls = obj.get("class") or construction(f) or syntactic_class(f) or GENERAL
         items += [EvalItem(formula, cls, m) for m in maps]
     if not items:
         raise EvalError(f"split file {p} has no episode")

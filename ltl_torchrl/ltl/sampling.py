@@ -20,7 +20,7 @@ CLASSES = ("safety", "guarantee", "obligation", "recurrence", "persistence", "re
 PREFIXES = {  # component shapes, outermost operator first
     "safety": ("G",), "guarantee": ("F",), "recurrence": ("G", "F"), "persistence": ("F", "G"),
 }
-CONSTRUCTIONS = ("sequence", "until")  # shapes of the everyday grammar beyond the six classes
+CONSTRUCTIONS = ("sequence", "until", "avoid")  # everyday shapes beyond the six classes
 COMPOUND = {"obligation": ("safety", "guarantee"), "reactivity": ("recurrence", "persistence")}
 PAPER_CLASS_COUNTS = {  # paper Table 1, 1,000 machine-generated commands
     "guarantee": 204, "safety": 264, "recurrence": 243,
@@ -155,10 +155,18 @@ def sample_construction(
     atoms: Sequence[str] = BASE_ATOMS,
 ) -> Formula:
     """``sequence``: ``F (P1 & F P2)``, three steps ``F (P1 & F (P2 & F P3))`` with probability
-    ``p_three``; ``until``: ``P1 U P2``; each ``P`` propositional (``sample_prop``)."""
+    ``p_three``; ``until``: ``P1 U P2``; ``avoid``: ``F P1 & G ! P2``, reach ``P1`` without
+    ever meeting ``P2`` (an atom, or with probability ``p_three`` two joined by ``|``, none of
+    them in ``P1``); each ``P`` propositional (``sample_prop``)."""
     if name == "until":
         left = sample_prop(rng, max_atoms, atoms)
         return Formula("U", (left, sample_prop(rng, max_atoms, atoms)))
+    if name == "avoid":
+        goal = sample_prop(rng, max_atoms, atoms)
+        rest = [a for a in atoms if a not in goal.atoms()]
+        bad = [Formula(a) for a in rng.sample(rest, 2 if rng.random() < p_three else 1)]
+        bad = bad[0] if len(bad) == 1 else Formula("|", tuple(bad))
+        return Formula("&", (Formula("F", (goal,)), Formula("G", (Formula("!", (bad,)),))))
     if name != "sequence":
         raise ValueError(f"unknown construction {name!r}; expected one of {CONSTRUCTIONS}")
     steps = [sample_prop(rng, max_atoms, atoms) for _ in range(3 if rng.random() < p_three else 2)]
@@ -169,9 +177,16 @@ def sample_construction(
 
 
 def construction(f: Formula) -> str | None:
-    """``sequence`` or ``until`` for the shapes of :func:`sample_construction`, else ``None``."""
+    """``sequence``, ``until`` or ``avoid`` for the shapes of :func:`sample_construction`
+    (``avoid`` also for ``G ! P`` alone and ``G ! P2 & F P1``), else ``None``."""
     if f.op == "U":
         return "until" if all(c.is_propositional() for c in f.children) else None
+    if f.op == "G" and f.children[0].op == "!":
+        return "avoid" if f.children[0].is_propositional() else None
+    if f.op == "&" and sorted(c.op for c in f.children) == ["F", "G"]:
+        goal, never = sorted(f.children, key=lambda c: c.op)
+        return ("avoid" if goal.children[0].is_propositional() and construction(never) == "avoid"
+                else None)
     depth = 0
     while f.op == "F":
         body = f.children[0]

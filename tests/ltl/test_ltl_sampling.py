@@ -151,7 +151,14 @@ def test_construction_samplers_have_their_shape(name):
     rng = random.Random(5)
     formulas = [sample_construction(name, rng) for _ in range(200)]
     assert all(construction(f) == name for f in formulas)
-    assert all(syntactic_class(f) is None for f in formulas)  # beyond the six classes
+    if name == "avoid":  # an obligation of a goal and what never to meet, none of it shared
+        assert all(syntactic_class(f) == "obligation" for f in formulas)
+        pairs = [sorted(f.children, key=lambda c: c.op) for f in formulas]  # F goal, G ! bad
+        assert all(not g.atoms() & b.atoms() for g, b in pairs)
+        bads = [b for _, b in pairs]
+        assert {len(b.atoms()) for b in bads} == {1, 2}
+    else:
+        assert all(syntactic_class(f) is None for f in formulas)  # beyond the six classes
     if name == "sequence":  # two steps, sometimes three
         depths = {str(f).count("F") for f in formulas}
         assert depths == {2, 3}
@@ -163,7 +170,10 @@ def test_construction_samplers_have_their_shape(name):
     ("F (tree & F apple)", "sequence"), ("F ((apple | pear) & F (house & F tree))", "sequence"),
     ("tree U apple", "until"), ("(apple | tree) U flag", "until"), ("F tree", None),
     ("F (F apple & tree)", None), ("F apple & tree U pear", None), ("F (tree & G apple)", None),
-    ("G apple U flag", None),
+    ("G apple U flag", None), ("F apple & G !tree", "avoid"),
+    ("G !(tree | flag) & F pear", "avoid"),
+    ("G !tree", "avoid"), ("F apple & G tree", None), ("G ! F tree", None),
+    ("F G apple & G !tree", None),
 ])
 def test_construction_recognises_only_the_shapes(text, name):
     assert construction(parse(text)) == name

@@ -103,7 +103,7 @@ class EvalConfig:
     interval: int = 25  # iterations between greedy evaluations (0: only at the end)
     per_class: int = 100  # items per class set
     general: int = 200  # items of general formulas
-    constructions: int = 0  # items of each of ltl.CONSTRUCTIONS (sequence, until)
+    constructions: int = 0  # items of each of ltl.CONSTRUCTIONS (sequence, until, avoid)
     seed: int = 2020  # seed of the held-out sets (formulas and maps)
 
 

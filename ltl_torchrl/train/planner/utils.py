@@ -85,7 +85,7 @@ class EnvConfig:
     general_max_size: int = 10  # symbols of an ungrounded general formula
     p_general: float = 0.3  # probability that a training formula is general
     class_weights: dict[str, float] | None = None  # default: uniform over ltl.CLASSES; may
-    #                                                also weigh ltl.CONSTRUCTIONS (sequence, until)
+    #                                                also weigh ltl.CONSTRUCTIONS
     formulas: list[str] | None = None  # a fixed training set instead (tiny runs, tests)
     heldout_fraction: float = 0.1
     feasible_only: bool = True  # keep formulas the oracle satisfies on some random map
@@ -282,9 +282,9 @@ def make_heldout_sets(
     candidates: int = 4, constructions: int = 0,
 ) -> list[EvalItem]:
     """The held-out evaluation sets (module doc): ``per_class`` items of each class,
-    ``general`` items of general formulas and ``constructions`` of each of ``sequence`` and
-    ``until`` (after the others, so that the class sets do not depend on it), deterministic
-    given ``seed``.
+    ``general`` items of general formulas and ``constructions`` of each of
+    ``ltl.CONSTRUCTIONS`` (after the others and in that order, so that the earlier sets do not
+    depend on it), deterministic given ``seed``.
 
     A set whose first round finds no feasible (formula, map) pair is left empty: ``safety``
     (``G P``, ``P`` propositional) always is, since the one-step trace already satisfies or

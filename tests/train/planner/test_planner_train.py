@@ -409,7 +409,7 @@ def test_heldout_sets_are_heldout_feasible_and_deterministic():
         assert accepts(ground(f), trace) and not accepts(ground(f), trace[:1])
 
 
-def test_construction_weights_draw_and_hold_out_sequencing_and_until():
+def test_construction_weights_draw_and_hold_out_the_constructions():
     """``env.class_weights`` may name the everyday constructions; their held-out sets come
     after the others, which stay as they were."""
     import random
@@ -417,16 +417,16 @@ def test_construction_weights_draw_and_hold_out_sequencing_and_until():
     from ltl_torchrl.ltl import construction
     from ltl_torchrl.train.planner.utils import TrainingFormulas, make_heldout_sets
 
-    cfg = EnvConfig(class_weights={"sequence": 1.0, "until": 1.0}, p_general=0.0,
+    cfg = EnvConfig(class_weights={"sequence": 1.0, "until": 1.0, "avoid": 1.0}, p_general=0.0,
                     feasible_only=False)
     drawn = [construction(TrainingFormulas(cfg)(random.Random(i))) for i in range(40)]
-    assert set(drawn) == {"sequence", "until"}
+    assert set(drawn) == {"sequence", "until", "avoid"}
     base = EnvConfig(heldout_fraction=0.2)
     plain = make_heldout_sets(base, per_class=2, general=2, seed=7)
     more = make_heldout_sets(base, per_class=2, general=2, seed=7, constructions=3)
     assert more[:len(plain)] == plain
     extra = more[len(plain):]
-    assert [it.cls for it in extra] == ["sequence"] * 3 + ["until"] * 3
+    assert [it.cls for it in extra] == ["sequence"] * 3 + ["until"] * 3 + ["avoid"] * 3
     assert all(construction(parse(it.formula)) == it.cls for it in extra)
 
 
