@@ -132,9 +132,11 @@ class Grammar:
         fresh: tuple[str, ...] = (),
         phrasal: tuple[str, ...] = (),
         weights: dict[str, float] | None = None,
+        negation_class_weights: dict[str, float] | None = None,
     ):
         self.start = start
         self._weights = dict(weights or {})
+        self._negation_class_weights = negation_class_weights
         self._prods = _parse_rules(rules)
         self._fresh, self._phrasal = frozenset(fresh), frozenset(phrasal)
         by_lhs: dict[str, list[Production]] = {}
@@ -216,8 +218,11 @@ class Grammar:
         max_depth: int = DEFAULT_MAX_DEPTH,
         class_weights: dict[str, float] | None = None,
     ) -> Sample:
-        """Draw one derivation (of class ``cls`` if given) and realise it."""
-        weights = {cls: 1.0} if cls is not None else (class_weights or PAPER_CLASS_COUNTS)
+        """Draw one derivation (of class ``cls`` if given) and realise it. The classes are
+        drawn by ``class_weights``, else (with ``negation``) the grammar's
+        ``negation_class_weights``, else the paper's counts."""
+        default = (negation and self._negation_class_weights) or PAPER_CLASS_COUNTS
+        weights = {cls: 1.0} if cls is not None else (class_weights or default)
         tops = [
             p
             for p in self._allowed[negation][self.start]
@@ -323,7 +328,8 @@ def load_grammar(name: str) -> Grammar:
     ``"everyday"`` (the open one with sequencing and until made common)."""
     mod = import_module(f"ltl_torchrl.data.grammars.{name}")
     return Grammar(mod.RULES, fresh=mod.FRESH, phrasal=mod.PHRASAL,
-                   weights=getattr(mod, "WEIGHTS", None))
+                   weights=getattr(mod, "WEIGHTS", None),
+                   negation_class_weights=getattr(mod, "NEGATION_CLASS_WEIGHTS", None))
 
 
 MACHINE_GRAMMAR = load_grammar("machine")

@@ -164,6 +164,13 @@ def test_open_examples(sentence, formula, cls):
     (MACHINE_GRAMMAR, "always you should not go to the tree", "G !tree"),
     (OPEN_GRAMMAR, "never visit the cottage", "G !house"),
     (OPEN_GRAMMAR, "avoid grabbing the pear", "G !pear"),
+    (OPEN_GRAMMAR, "don't ever go to the flag", "G !flag"),
+    (OPEN_GRAMMAR, "steer clear of the oak, and also eventually get the apple",
+     "G !tree & F apple"),
+    (OPEN_GRAMMAR, "go to the flag at some point without ever going to the house",
+     "F flag & G !house"),
+    (OPEN_GRAMMAR, "first get the apple, then visit the hut, but never go to the tree on the way",
+     "F (apple & F house) & G !tree"),
 ])  # fmt: skip
 def test_negation_readings_need_the_switch(grammar, sentence, formula):
     assert grammar.interpret(sentence) == set()

@@ -87,3 +87,34 @@ def test_the_oracle_demonstrates_every_sequencing_and_until_production():
     ds = generate(num_commands=60, demos=1, variant="everyday", seed=0)
     shapes = [construction(c.formula) for s in ds.splits.values() for c in s]
     assert shapes.count("sequence") >= 3 and shapes.count("until") >= 1
+
+
+def test_everyday_avoidance_is_common_with_the_switch_and_absent_without():
+    """With negation the everyday grammar says "never X" / "Y without X-ing" (``G ! X``) in about
+    one command in ten, each formula a ``G !`` of what the words name; without it, never."""
+    grammar, rng = load_grammar("everyday"), random.Random(0)
+    drawn = [grammar.sample(rng, negation=True) for _ in range(600)]
+    avoiding = [s for s in drawn if "!" in s.formula]
+    assert 0.1 < len(avoiding) / len(drawn) < 0.5
+    assert all(ltl_construction(f) == "avoid" for s in avoiding
+               for f in parse(s.formula).subformulas() if f.op == "G" and f.children[0].op == "!")
+    assert not any("you you" in s.sentence for s in drawn)
+    assert not any("!" in grammar.sample(rng).formula for _ in range(300))
+
+
+def test_everyday_negation_dataset_demonstrates_its_avoidance():
+    """Every avoidance command of a small everyday dataset with the switch has demonstrations
+    whose stored traces satisfy its grounded formula and never hold what it avoids."""
+    from ltl_torchrl.ltl import accepts, ground
+
+    ds = generate(num_commands=40, demos=1, variant="everyday", seed=0, negation=True)
+    avoiding = [c for split in ds.splits.values() for c in split if "!" in c.formula]
+    assert len(avoiding) >= 3
+    for c in avoiding:
+        never = [g.children[0].children[0] for g in c.parsed.subformulas()
+                 if g.op == "G" and g.children[0].op == "!"]
+        for d in c.demos:
+            sets = [set(s) for s in d.trace]
+            assert accepts(ground(c.parsed), sets)
+            if c.parsed.op == "&":  # a conjunct: the trace meets none of what is avoided
+                assert not any(accepts(n, [s]) for n in never for s in sets)

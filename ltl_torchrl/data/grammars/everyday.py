@@ -2,8 +2,11 @@
 only the test split says.
 
 ``WEIGHTS`` multiplies the sampling weight of the productions that derive ``Sequence`` (``then``,
-``after that``, ``before`` => ``F (a & F b)``) and ``Until`` (``until``, ``till`` => ``a U b``),
-so that about one command in ten uses them (the open grammar: one in a hundred).
+``after that``, ``before`` => ``F (a & F b)``), ``Until`` (``until``, ``till`` => ``a U b``) and,
+with the negation switch, ``Avoid`` and ``Avoiding`` (``never``, ``stay away from``, ``without`` =>
+``G ! a``), so
+that about one command in ten uses each (the open grammar: one in a hundred);
+``NEGATION_CLASS_WEIGHTS`` draws obligations, the class of ``Y without X-ing``, more often then.
 
 ``HELD_OUT`` maps a word that training keeps to the synonyms only test sentences use: GloVe
 words outside the open grammar (*maple*, *clasp*, *someday*) and a few of its own synonyms
@@ -12,11 +15,15 @@ their kept word. Each maps to one kept word; both name the same object or operat
 production that uses them, so a substitution never changes the formula.
 """
 
+from ltl_torchrl.ltl import PAPER_CLASS_COUNTS
+
 from .open import FRESH, PHRASAL, RULES
 
-__all__ = ["FRESH", "HELD_OUT", "PHRASAL", "RULES", "WEIGHTS"]
+__all__ = ["FRESH", "HELD_OUT", "NEGATION_CLASS_WEIGHTS", "PHRASAL", "RULES", "WEIGHTS"]
 
-WEIGHTS = {"Sequence": 10.0, "Until": 5.0}
+WEIGHTS = {"Sequence": 10.0, "Until": 5.0, "Avoid": 10.0, "Avoiding": 10.0}
+# with the negation switch obligations (where "Y without X-ing" lives) are drawn 4x as often
+NEGATION_CLASS_WEIGHTS = {**PAPER_CLASS_COUNTS, "obligation": 4 * PAPER_CLASS_COUNTS["obligation"]}
 
 HELD_OUT: dict[str, tuple[str, ...]] = {
     # objects and their adjectives

@@ -4,8 +4,11 @@ Beyond Appendix A it has verb and object synonyms (each object's synonyms name o
 many temporal phrases, suffix/prefix and passive-ish orders, ``either ... or`` / ``both ...
 and`` / ``as well as``, sequencing ``first X, then Y`` => ``F (X & F Y)`` and ``X until Y`` =>
 ``X U Y``.  Sequencing and until are labelled ``guarantee``: both are co-safety (satisfied
-by a finite good prefix), Manna and Pnueli's guarantee class.  Negating templates (``never``,
-``avoid``, ``do not``) sit behind the negation switch like the machine grammar's ``UOp``.
+by a finite good prefix), Manna and Pnueli's guarantee class.  Avoidance (``never X``, ``avoid
+X-ing``, ``stay away from X``, ``do not ever X`` => ``G ! X``, a safety clause that joins the
+others; ``Y without X-ing`` => ``Y & G ! X``) sits behind the negation switch like the machine
+grammar's ``UOp``; a bare ``not`` inside a clause (``eventually do not X`` => ``F ! X``) is not
+generated, as it says almost nothing about behaviour.
 """
 
 RULES = r"""
@@ -56,7 +59,6 @@ P            -> <Predicate>
               | <Predicate> <BinOp> <Predicate> => ({0}) {1} ({2})
               | either <Predicate> or <Predicate> => ({0}) | ({1})
               | both <Predicate> and <Predicate> => ({0}) & ({1})
-              | <UOp> <Predicate> => {0} ({1})
 PIng         -> <PredicateIng>
               | <PredicateIng> <BinOp> <PredicateIng> => ({0}) {1} ({2})
               | either <PredicateIng> or <PredicateIng> => ({0}) | ({1})
@@ -94,8 +96,12 @@ Safety       -> <SPrefix> <P> => {0} ({1})
               | <Landmark> must always be near you / you must never be far from <Landmark>
               / you should always stay close to <Landmark>
               / never wander away from <Landmark> => G ({0})
-              | never <Predicate> / avoid <PredicateIng> / stay away from <Landmark> => G ! ({0})
+              | <Avoid>
               | <Safety> <Conj> <Safety> => ({0}) {1} ({2})
+Avoid        -> never <Predicate> / avoid <PredicateIng> / stay away from <Landmark>
+              / keep away from <Landmark> / steer clear of <Landmark>
+              / at no point <Predicate> => G ! ({0})
+              | <UOp> ever <Predicate> / <UOp> <Predicate> at any point => G ! ({1})
 
 # ---- guarantee: F, sequencing (nested F) and until ----------------------------------------
 GPrefix      -> eventually / at some point / at some point , / sooner or later , / sooner or later
@@ -117,7 +123,6 @@ Guarantee    -> <GPrefix> <P> => {0} ({1})
               | <Item> has to be obtained at some point / <Item> needs to be collected => F ({0})
               | <Landmark> should be visited / <Landmark> must be reached at some point => F ({0})
               | <Landmark> needs to be visited at least once => F ({0})
-              | <Ensure> you <UOp> <Predicate> <GSuffix> => {3} ({1} ({2}))
               | <Sequence> / <Until>
               | <Guarantee> <Conj> <Guarantee> => ({0}) {1} ({2})
 Sequence     -> first <P> , then <P> / first <P> and then <P> / <P> and then <P>
@@ -137,6 +142,9 @@ Until        -> <Predicate> until you <Predicate> / <Predicate> till you <Predic
 Obligation   -> <Safety> <Conj> <Guarantee> / <Guarantee> <Conj> <Safety>
               / <Obligation> <Conj> <Safety> / <Obligation> <Conj> <Guarantee> => ({0}) {1} ({2})
               | <Guarantee> , while <PIng> <SSuffix> => ({0}) & {2} ({1})
+              | <Guarantee> <Avoiding> => ({0}) & ({1})
+Avoiding     -> without <PIng> / without ever <PIng> / , but without <PIng> / while avoiding <PIng>
+              / , avoiding <PIng> / , but never <Predicate> on the way => G ! ({0})
 
 # ---- recurrence: G F ----------------------------------------------------------------------
 RPrefix      -> repeatedly , / periodically , / regularly , / every now and then ,
@@ -182,6 +190,7 @@ Reactivity   -> <Recurrence> <Conj> <Persistence> / <Persistence> <Conj> <Recurr
 FRESH = ("Item", "Landmark")  # objects drawn without replacement within a sentence
 # template-level nonterminals, the ones a phrasing key records (see Grammar.phrasing_key)
 PHRASAL = tuple(
-    "S Safety Guarantee Obligation Recurrence Persistence Reactivity Sequence Until SPrefix"
+    "S Safety Guarantee Obligation Recurrence Persistence Reactivity Sequence Until Avoid Avoiding"
+    " SPrefix"
     " SSuffix GPrefix GSuffix RPrefix RSuffix FGPrefix FGSuffix NeverStop Ensure Task Conj".split()
 )
