@@ -169,6 +169,8 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--mbr-covered", type=float, default=MBR.covered, metavar="MU",
                    help="mbr: weight of how likely the reading's own demonstrations satisfy "
                         "the others (Plan's question)")
+    p.add_argument("--mbr-maps", type=int, default=MBR.maps, metavar="N",
+                   help="mbr: worlds sampled per command")
     p.add_argument("--beam", type=int, default=10)
     p.add_argument("--length-penalty", type=float, default=0.0, metavar="ALPHA",
                    help="rescore the beam by GNMT's length penalty (0: off)")
@@ -178,7 +180,7 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--classes", action="store_true", help="table rows per class too")
     p.add_argument("--by", action="append", default=[], choices=GROUPINGS,
-                   help="rows per construction (sequence, until, else the class) or per "
+                   help="rows per construction (sequence, until, avoid, else the class) or per "
                         "novelty (a word train.jsonl beside the split never says); repeatable")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     return p
@@ -189,7 +191,7 @@ def run(args: argparse.Namespace) -> dict:
     gold = [g for g in GOLD if getattr(args, g)]  # the --truth / --objects flags
     if bool(args.checkpoint) + bool(args.random) + len(gold) != 1:
         raise ValueError("give one of --checkpoint PATH, --random, --truth, --objects")
-    mbr = MBR(cover=args.mbr_cover, covered=args.mbr_covered)
+    mbr = MBR(maps=args.mbr_maps, cover=args.mbr_cover, covered=args.mbr_covered)
     commands = load_commands(args.split, require_formula=True)
     groups = groupings(commands, args.split, args.by)
     paths = args.checkpoint or [None]

@@ -22,6 +22,8 @@ LINE = {"sentence": "eventually take the apple", "formula": "F apple", "demos": 
      "the formula length budget (max_len) must be at least 1, got -1"),
     (["--decode", "mbr", "--mbr-cover", "-1"],
      "MBR needs maps >= 1 and weights >= 0, got MBR(maps=32, cover=-1.0, covered=0.0, seed=0)"),
+    (["--decode", "mbr", "--mbr-maps", "0"],
+     "MBR needs maps >= 1 and weights >= 0, got MBR(maps=0, cover=8.0, covered=0.0, seed=0)"),
 ])
 def test_decoding_settings_below_one_are_refused(tmp_path, capsys, flags, words):
     split = tmp_path / "split.jsonl"
@@ -33,8 +35,9 @@ def test_decoding_settings_below_one_are_refused(tmp_path, capsys, flags, words)
 
 
 def test_rows_by_construction_and_novelty(tmp_path, capsys):
-    """``--by construction`` labels sequencing and until (else the class); ``--by novelty``
-    labels the commands that say a word ``train.jsonl`` beside the split never says."""
+    """``--by construction`` labels sequencing, until and avoidance (else the class);
+    ``--by novelty`` labels the commands that say a word ``train.jsonl`` beside the split never
+    says."""
     def line(sentence, formula):
         return json.dumps({**LINE, "sentence": sentence, "formula": formula}) + "\n"
 
@@ -42,15 +45,16 @@ def test_rows_by_construction_and_novelty(tmp_path, capsys):
     split = tmp_path / "test.jsonl"
     split.write_text(line("eventually take the apple", "F apple")
                      + line("take the apple, then take the apple", "F (apple & F apple)")
-                     + line("someday take the apple until the apple", "apple U apple"))
+                     + line("someday take the apple until the apple", "apple U apple")
+                     + line("take the apple without going near the tree", "F apple & G !tree"))
     argv = ["parser", "--truth", "--split", str(split), "--by", "construction",
             "--by", "novelty", "--json"]
     assert main(argv) == 0
     report = json.loads(capsys.readouterr().out)
     assert {k: v["n"] for k, v in report["by_construction"].items()} == {
-        "guarantee": 1, "sequence": 1, "until": 1}
+        "guarantee": 1, "sequence": 1, "until": 1, "avoid": 1}
     assert {k: v["n"] for k, v in report["by_novelty"].items()} == {
-        "seen words": 1, "unseen word": 2}
+        "seen words": 1, "unseen word": 3}
     (tmp_path / "train.jsonl").unlink()
     assert main(argv) == 2
     assert "train.jsonl (the training split beside" in capsys.readouterr().err
