@@ -56,7 +56,11 @@ __all__ = ["CHECKPOINTS_ENV", "Execution", "ParseResult", "Parser", "Planner", "
 
 CHECKPOINTS_ENV = "LTL_TORCHRL_CHECKPOINTS"  # a directory searched before the checkout's
 SOURCE_ROOT = PACKAGE_DIR.parent  # the source checkout, when the package runs from one
-NEGATIONS = frozenset({"avoid", "avoiding", "never", "not", "don't", "dont", "doesn't"})
+NEGATIONS = frozenset({"avoid", "avoiding", "never", "not", "don't", "dont", "doesn't",
+                       "without"})
+# the next word that makes a negator mean "keep": never stop, do not stop, without a break, ...
+KEEPING = frozenset({"stop"})
+KEEPING_WITHOUT = frozenset({"interruption", "exception", "a"})
 
 
 def checkpoint_dirs() -> list[Path]:
@@ -96,17 +100,18 @@ def find_checkpoint(name: str | os.PathLike, prefix: str) -> Path:
 
 
 def negation_words(sentence: str) -> list[str]:
-    """The words of ``sentence`` that negate, except ``never stop``/``do not (ever) stop``
-    (which mean "keep").
+    """The words of ``sentence`` that negate, except in ``never stop``/``do not (ever) stop``
+    and ``without interruption`` / ``exception`` / ``a break`` (which mean "keep").
 
-    >>> negation_words("never stop holding the pear, and do not go to the flag")
+    >>> negation_words("never stop holding the pear without a break, and do not go to the flag")
     ['not']
     """
     words = tokenize(sentence)
     out = []
     for i, w in enumerate(words):
-        after = [x for x in words[i + 1: i + 3] if x != "ever"]
-        if w in NEGATIONS and after[:1] != ["stop"]:
+        after = next((x for x in words[i + 1: i + 3] if x != "ever"), None)
+        keeping = KEEPING_WITHOUT if w == "without" else KEEPING
+        if w in NEGATIONS and after not in keeping:
             out.append(w)
     return out
 

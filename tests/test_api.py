@@ -108,14 +108,36 @@ def test_words_never_seen_in_training_are_read_by_their_pretrained_meaning(parse
 def test_negation_the_parser_cannot_express_is_reported(parser):
     assert not parser.negation
     for sentence in ("do not go to the flag", "never take the apple", "always avoid the tree",
-                     "don't go to the house"):
+                     "don't go to the house", "take the pear without touching the tree"):
         r = parser.parse(sentence)
         assert r.negation_unsupported and "cannot express negation" in r.notes[-1]
     assert not parser.parse("eventually take the apple").negation_unsupported
     assert negation_words("never stop going to the flag, do not ever stop") == []
+    assert negation_words("hold the pear without a break, and without interruption") == []
+    assert negation_words("get the apple without going to the house") == ["without"]
     with_not = Parser(ParserModel(WordVocab.build(["do not go to the flag"]),
                                   ParserConfig(glove=False, negation=True, max_len=5)))
     assert with_not.negation and not with_not.parse("do not go to the flag").negation_unsupported
+
+
+def test_the_avoidance_release_says_never_and_its_planner_keeps_away():
+    """``supervised-everyday-negation`` reads the first sentences a new user tries into the
+    formulas they mean (``then``, ``avoid``, ``without``); the everyday planner executes the
+    avoidance without ever meeting what it avoids, on more maps than ``planner.pt``, which
+    never learnt ``!``."""
+    parser = Parser.load("supervised-everyday-negation")
+    assert parser.negation
+    said = {"go to the tree and then get the apple": "F (tree & F apple)",
+            "always avoid the house": "G !house",
+            "get the apple without going near the house": "F apple & G !house"}
+    for sentence, formula in said.items():
+        r = parser.parse(sentence)
+        assert str(r.formula) == formula and not r.negation_unsupported, sentence
+    everyday, released = Planner.load("everyday"), Planner.load()
+    maps = [random_map("F apple & G !house", seed=s) for s in range(12)]
+    runs = [everyday.execute(r, m) for m in maps]
+    assert all("house" not in step for run in runs for step in run.trace)
+    assert sum(run.success for run in runs) > sum(released.execute(r, m).success for m in maps)
 
 
 MAP = Map(agent=(3, 3), facing="down", objects={"apple": (1, 3), "tree": (6, 6)})

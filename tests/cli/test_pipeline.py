@@ -190,11 +190,12 @@ def test_make_reproduce_commands_compose_to_valid_stage_configs():
 
 @pytest.mark.parametrize("config_name, released", [("planner", "planner-narrow"),
                                                     ("planner_wide", "planner-wide"),
-                                                    ("planner_more", "planner")])
+                                                    ("planner_more", "planner"),
+                                                    ("planner_everyday_avoid", "planner-everyday")])
 def test_planner_yamls_are_the_recipes_of_the_committed_planners(config_name, released):
-    """`--config-name planner` (resp. `planner_wide`, `planner_more`) with no overrides composes
-    to the config recorded beside `checkpoints/planner-narrow.pt` (resp. `planner-wide.pt`,
-    `planner.pt`), all but the `run`
+    """`--config-name planner` (resp. `planner_wide`, `planner_more`, `planner_everyday_avoid`)
+    with no overrides composes to the config recorded beside `checkpoints/planner-narrow.pt`
+    (resp. `planner-wide.pt`, `planner.pt`, `planner-everyday.pt`), all but the `run`
     group, the logger and the path of the first stage's rows, so the documented commands are
     the ones that made them (and may rewrite them: `check_export`)."""
     import json
@@ -211,7 +212,10 @@ def test_planner_yamls_are_the_recipes_of_the_committed_planners(config_name, re
     assert recipe_differences(cfg, stored) == []
     cfg.dagger.samples += 1
     assert recipe_differences(cfg, stored) == ["dagger.samples"]
-    assert cfg.run.export == f"checkpoints/{released}.pt"
+    if config_name == "planner_everyday_avoid":  # a variant: exported into runs/, then copied
+        assert cfg.run.export == "runs/planner-everyday-avoid/planner.pt"
+    else:
+        assert cfg.run.export == f"checkpoints/{released}.pt"
 
 
 def test_the_planner_rl_yaml_fine_tunes_the_release_into_runs():

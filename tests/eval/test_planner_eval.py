@@ -156,23 +156,29 @@ def test_learning_curve_of_an_imitation_only_run_is_per_epoch(tmp_path, capsys):
     assert "no logged scalars" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("name", ["planner", "planner-wide", "planner-narrow", "planner-nomemory"])
+@pytest.mark.parametrize("name", ["planner", "planner-wide", "planner-narrow", "planner-nomemory",
+                                  "planner-everyday"])
 def test_committed_planners_reproduce_the_success_recorded_beside_them(name):
-    """``checkpoints/<name>.pt`` on the 800-episode held-out set gives, greedily, the per-class
-    rates its ``.json`` recorded when it was exported (so env, memory or planner changes that
-    alter a released planner's behaviour show here)."""
+    """``checkpoints/<name>.pt`` on the 800-episode held-out set (and, for a planner trained on
+    the everyday constructions, on their set) gives, greedily, the per-class rates its ``.json``
+    recorded when it was exported (so env, memory or planner changes that alter a released
+    planner's behaviour show here)."""
     from ltl_torchrl.eval.planner import evaluate_items, items_from_split, load_checkpoint_planner
 
     recorded = json.loads((REPO / "checkpoints" / f"{name}.json").read_text())["metrics"]
     net = load_checkpoint_planner(REPO / "checkpoints" / f"{name}.pt")
     assert net.uses_memory == (name != "planner-nomemory")
-    result = evaluate_items(net, items_from_split(REPO / "checkpoints/planner_heldout.jsonl",
-                                                  None), seed=2020)
-    for cls, row in result["per_class"].items():
-        assert row["success_rate"] == pytest.approx(recorded[f"eval/{cls}"], abs=1e-9), cls
+    sets = ["planner_heldout"] + ["planner_heldout_constructions"] * ("eval/avoid" in recorded)
+    for split in sets:
+        result = evaluate_items(net, items_from_split(REPO / f"checkpoints/{split}.jsonl", None),
+                                seed=2020)
+        for cls, row in result["per_class"].items():
+            assert row["success_rate"] == pytest.approx(recorded[f"eval/{cls}"], abs=1e-9), cls
+    if name == "planner-everyday":  # the construction targets (docs/planner.md)
+        assert recorded["eval/avoid"] >= 0.9 and recorded["eval/sequence"] >= 0.9
 
 
-def test_the_constructions_set_holds_100_held_out_sequences_and_untils():
+def test_the_constructions_set_holds_100_held_out_items_of_each_construction():
     """``checkpoints/planner_heldout_constructions.jsonl`` (docs/planner.md "Held-out sets"):
     each item's class is its shape, each formula distinct and held out of planner training."""
     from ltl_torchrl.eval.planner import items_from_split
@@ -181,7 +187,7 @@ def test_the_constructions_set_holds_100_held_out_sequences_and_untils():
 
     items = items_from_split(REPO / "checkpoints/planner_heldout_constructions.jsonl", None)
     formulas = [parse(it.formula) for it in items]
-    assert [it.cls for it in items] == ["sequence"] * 100 + ["until"] * 100
+    assert [it.cls for it in items] == ["sequence"] * 100 + ["until"] * 100 + ["avoid"] * 100
     assert [construction(f) for f in formulas] == [it.cls for it in items]
-    assert len(set(formulas)) == 200
+    assert len(set(formulas)) == 300
     assert all(is_heldout(f, EnvConfig().heldout_fraction) for f in formulas)

@@ -209,6 +209,7 @@ def test_an_empty_validation_split_is_refused(data_dir, tmp_path):
 @pytest.mark.parametrize("name, expect", [
     ("parser_everyday", dict(method="supervised", embeddings="minilm", emb_dim=384)),
     ("parser_weak_everyday", dict(method="iml", embeddings="finetune", emb_dim=50)),
+    ("parser_everyday_negation", dict(method="supervised", embeddings="minilm", emb_dim=384)),
 ])
 def test_the_everyday_recipes_compose_and_export_into_runs(name, expect):
     from hydra import compose, initialize_config_dir
@@ -223,7 +224,9 @@ def test_the_everyday_recipes_compose_and_export_into_runs(name, expect):
     c = validate(raw, Config, "parser")
     got = dict(method=c.method, embeddings=c.model.embeddings, emb_dim=c.model.emb_dim)
     assert got == expect
-    assert (c.data.dir, c.model.max_len) == ("data/everyday", 24)
+    negation = name.endswith("negation")  # the same recipe on the data with avoidance
+    assert (c.data.dir, c.model.max_len) == (f"data/everyday{'-negation' * negation}", 24)
+    assert c.model.negation == negation
     assert c.data.paraphrases == (4300 if c.method == "supervised" else 0)
     assert c.run.export.startswith("runs/") and c.weak.mine_constructions == (c.method == "iml")
 
