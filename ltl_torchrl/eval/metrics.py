@@ -83,16 +83,24 @@ def construction_label(formula: Formula, cls: str | None) -> str:
     """``until``, ``sequence`` or ``avoid`` when a part of ``formula`` has that shape
     (``ltl.construction``, first in that order), else the command's class (its syntactic
     class when it has none, else ``general``)."""
-    parts = {construction(f) for f in formula.subformulas()}
+    parts = constructions_of(formula)
     found = next((c for c in ("until", "sequence", "avoid") if c in parts), None)
     return found or cls or syntactic_class(formula) or "general"
 
 
-def novelty_labels(commands: Sequence, train_sentences: Sequence[str]) -> list[str]:
-    """``unseen word`` for a command that says a word no training sentence says, else
-    ``seen words``."""
-    seen = {w for s in train_sentences for w in tokenize(s)}
-    return ["unseen word" if set(tokenize(c.sentence)) - seen else "seen words"
+def constructions_of(formula: Formula) -> set[str]:
+    """The everyday constructions (``ltl.construction``) among the parts of ``formula``."""
+    return {construction(f) for f in formula.subformulas()} - {None}
+
+
+def novelty_labels(commands: Sequence, train: Sequence) -> list[str]:
+    """Per command, what is new to the ``train`` commands: ``unseen construction`` when its
+    formula has a construction (sequencing, until, avoidance) that no training formula has,
+    else ``unseen word`` when it says a word no training sentence says, else ``seen words``."""
+    words = {w for c in train for w in tokenize(c.sentence)}
+    shapes = set().union(*(constructions_of(c.parsed) for c in train))
+    return ["unseen construction" if constructions_of(c.parsed) - shapes
+            else "unseen word" if set(tokenize(c.sentence)) - words else "seen words"
             for c in commands]
 
 

@@ -8,7 +8,7 @@
     python -m ltl_torchrl.eval parser --checkpoint checkpoints/parser-seq2seq.pt --split ...
     python -m ltl_torchrl.eval parser --checkpoint runs/a.pt runs/b.pt ... --split ... [--planner P]
     python -m ltl_torchrl.eval parser --checkpoint P --split data/everyday/test.jsonl \\
-        --by construction --by novelty
+        --by construction --by novelty [--train data/open/train.jsonl]
 
 A parser checkpoint is decoded with masked beam search (``--decode``, ``--beam``; the beam
 rescored with ``--length-penalty`` / ``--coverage``, GNMT's penalties, off by default; ``--decode
@@ -18,9 +18,11 @@ formulas (the Random baseline), ``--truth`` the true formulas (Plan's ceiling fo
 ``--objects`` the disjunction of the true formula's atoms ("reach one of the named objects":
 what Exec alone rewards, with no temporal meaning);
 a seq2seq checkpoint (the end-to-end baseline) is run greedily on every demo map and scored by
-Plan. Several checkpoints (seeds of one recipe) are scored one by one, and a last row gives
-the mean ± sd of each metric over them (``--json``: ``{"runs": [...], "spread": {...}}``).
-Errors print one line and exit 2.
+Plan. ``--by`` adds rows per construction (sequencing, until, avoidance, else the class) or per
+novelty against the parser's training split (``--train``): an unseen construction, else an
+unseen word, else seen words. Several checkpoints (seeds of one recipe) are scored one by one,
+and a last row gives the mean ± sd of each metric over them (``--json``: ``{"runs": [...],
+"spread": {...}}``). Errors print one line and exit 2.
 """
 
 from __future__ import annotations
@@ -134,19 +136,20 @@ def load_model(path: str | None):
 GROUPINGS = ("construction", "novelty")
 
 
-def groupings(commands: Sequence, split: str, names: Sequence[str]) -> dict[str, list[str]]:
-    """A label per command for each grouping of ``--by`` (novelty reads ``train.jsonl``
-    beside ``split``)."""
+def groupings(commands: Sequence, split: str, names: Sequence[str],
+              train: str | None = None) -> dict[str, list[str]]:
+    """A label per command for each grouping of ``--by`` (novelty against the ``train``
+    split, default ``train.jsonl`` beside ``split``)."""
     out = {}
     for name in dict.fromkeys(names):
         if name == "construction":
             out[name] = [construction_label(c.parsed, c.cls) for c in commands]
         else:
-            train = Path(split).with_name("train.jsonl")
-            if not train.is_file():
-                raise ValueError(f"--by novelty: {train} (the training split beside "
-                                 f"{split}) does not exist")
-            out[name] = novelty_labels(commands, [c.sentence for c in load_commands(train)])
+            path = Path(train) if train else Path(split).with_name("train.jsonl")
+            if not path.is_file():
+                where = "--train" if train else f"the training split beside {split}"
+                raise ValueError(f"--by novelty: {path} ({where}) does not exist")
+            out[name] = novelty_labels(commands, load_commands(path, require_formula=True))
     return out
 
 
@@ -181,7 +184,11 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--classes", action="store_true", help="table rows per class too")
     p.add_argument("--by", action="append", default=[], choices=GROUPINGS,
                    help="rows per construction (sequence, until, avoid, else the class) or per "
-                        "novelty (a word train.jsonl beside the split never says); repeatable")
+                        "novelty (a construction or a word the training split never has); "
+                        "repeatable")
+    p.add_argument("--train", metavar="FILE",
+                   help="--by novelty: the parser's training split (default: train.jsonl "
+                        "beside --split)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     return p
 
@@ -193,7 +200,7 @@ def run(args: argparse.Namespace) -> dict:
         raise ValueError("give one of --checkpoint PATH, --random, --truth, --objects")
     mbr = MBR(maps=args.mbr_maps, cover=args.mbr_cover, covered=args.mbr_covered)
     commands = load_commands(args.split, require_formula=True)
-    groups = groupings(commands, args.split, args.by)
+    groups = groupings(commands, args.split, args.by, args.train)
     paths = args.checkpoint or [None]
     models = [load_model(path) for path in paths]  # a bad path fails before any scoring
     planner = (load_planner(args.planner)

@@ -36,8 +36,8 @@ def test_decoding_settings_below_one_are_refused(tmp_path, capsys, flags, words)
 
 def test_rows_by_construction_and_novelty(tmp_path, capsys):
     """``--by construction`` labels sequencing, until and avoidance (else the class);
-    ``--by novelty`` labels the commands that say a word ``train.jsonl`` beside the split never
-    says."""
+    ``--by novelty`` labels the commands whose construction, else a word, ``train.jsonl`` beside
+    the split (or ``--train``) never has."""
     def line(sentence, formula):
         return json.dumps({**LINE, "sentence": sentence, "formula": formula}) + "\n"
 
@@ -54,7 +54,16 @@ def test_rows_by_construction_and_novelty(tmp_path, capsys):
     assert {k: v["n"] for k, v in report["by_construction"].items()} == {
         "guarantee": 1, "sequence": 1, "until": 1, "avoid": 1}
     assert {k: v["n"] for k, v in report["by_novelty"].items()} == {
-        "seen words": 1, "unseen word": 3}
+        "seen words": 1, "unseen construction": 3}  # the sequence, the until, the avoidance
+    (tmp_path / "own.jsonl").write_text(line("eventually take the apple", "F apple")
+                                        + line("take the apple, then take the apple",
+                                               "F (apple & F apple)"))
+    assert main([*argv, "--train", str(tmp_path / "own.jsonl")]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert {k: v["n"] for k, v in report["by_novelty"].items()} == {
+        "seen words": 2, "unseen construction": 2}
     (tmp_path / "train.jsonl").unlink()
     assert main(argv) == 2
     assert "train.jsonl (the training split beside" in capsys.readouterr().err
+    assert main([*argv, "--train", str(tmp_path / "nope.jsonl")]) == 2
+    assert capsys.readouterr().err.endswith("nope.jsonl (--train) does not exist\n")
