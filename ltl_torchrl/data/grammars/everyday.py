@@ -3,9 +3,8 @@ only the test split says.
 
 ``WEIGHTS`` multiplies the sampling weight of the productions that derive ``Sequence`` (``then``,
 ``after that``, ``before`` => ``F (a & F b)``), ``Until`` (``until``, ``till`` => ``a U b``) and,
-with the negation switch, ``Avoid`` and ``Avoiding`` (``never``, ``stay away from``, ``without`` =>
-``G ! a``), so
-that about one command in ten uses each (the open grammar: one in a hundred);
+with the negation switch, ``Avoid`` and ``Avoiding`` (``never``, ``stay away from``, ``without``
+=> ``G ! a``), so that about one command in ten uses each (the open grammar: one in a hundred);
 ``NEGATION_CLASS_WEIGHTS`` draws obligations, the class of ``Y without X-ing``, more often then.
 
 ``HELD_OUT`` maps a word that training keeps to the synonyms only test sentences use: GloVe
