@@ -15,4 +15,7 @@ weak:
   recombine_long: false     # ... in place of the long commands' own memories
 
 optim:
-  epochs: 4                 # the release's; the 11-minute budget still stops a slower machine
+  epochs: 6                 # the release's; the budget below still stops a slower machine
+
+run:
+  max_minutes: 14           # + setup, data, eval: `make run` within 20 minutes on 2 cores

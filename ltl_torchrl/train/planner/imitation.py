@@ -20,7 +20,7 @@ import torch
 from tensordict import TensorDict
 from torch import Tensor
 from torchrl.data import LazyTensorStorage, ReplayBuffer
-from torchrl.data.replay_buffers import Sampler
+from torchrl.data.replay_buffers import Sampler, SamplerWithoutReplacement
 
 from ltl_torchrl.data.product import TransitionCache
 from ltl_torchrl.envs.formula_tensors import FORMULA_KEY
@@ -70,12 +70,13 @@ def demo_buffer(cfg: Config, directory: Path) -> ReplayBuffer:
     return _rows_buffer(oracle_demos(cfg, directory), cfg.imitation.batch_size)
 
 
-def _rows_buffer(data: TensorDict, batch_size: int, sampler: Sampler | None = None
-                ) -> ReplayBuffer:
-    """``data`` in a replay buffer of its size (``sampler=None``: torchrl's RandomSampler),
-    without the ``formula_text`` no loss reads (strings are slow to store: ~6 s per 20k rows)."""
+def _rows_buffer(data: TensorDict, batch_size: int, sampler: Sampler | None = None,
+                generator: torch.Generator | None = None) -> ReplayBuffer:
+    """``data`` in a replay buffer of its size (``sampler=None``: torchrl's RandomSampler;
+    ``generator=None``: torch's RNG), without the ``formula_text`` no loss reads (strings are
+    slow to store: ~6 s per 20k rows)."""
     buffer = ReplayBuffer(storage=LazyTensorStorage(len(data)), sampler=sampler,
-                          batch_size=batch_size)
+                          batch_size=batch_size, generator=generator)
     buffer.extend(data.exclude("formula_text"))
     return buffer
 
@@ -125,6 +126,14 @@ class LengthBatchSampler(Sampler):
 
     def loads(self, path) -> None:
         self.load_state_dict(torch.load(Path(path) / "length_batches.pt"))
+
+
+def minibatch_buffer(data: TensorDict, minibatches: int, seed: int) -> ReplayBuffer:
+    """A collected RL batch's rows in a replay buffer that yields them ``minibatches`` at a
+    time without replacement, in an order drawn from ``seed`` (so a resumed run draws the
+    same one, and the collector's action sampling keeps torch's stream)."""
+    return _rows_buffer(data, math.ceil(len(data) / minibatches),
+                        SamplerWithoutReplacement(), torch.Generator().manual_seed(seed))
 
 
 def imitation_buffer(data: TensorDict, batch_size: int) -> ReplayBuffer:

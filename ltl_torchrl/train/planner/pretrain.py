@@ -56,7 +56,12 @@ from ltl_torchrl.train.planner.config import (
     imitation_epochs,
     make_optimizer,
 )
-from ltl_torchrl.train.planner.imitation import demo_buffer, imitate, initial_weights
+from ltl_torchrl.train.planner.imitation import (
+    demo_buffer,
+    imitate,
+    initial_weights,
+    minibatch_buffer,
+)
 from ltl_torchrl.train.planner.state import (
     Progress,
     episode_stats,
@@ -168,12 +173,13 @@ def run(cfg: Config) -> dict[str, Any]:
             a2c.advantage(data)
             inputs = data.select(*a2c.update_keys, strict=False)  # not the stored next states
             losses = []
-            for _ in range(cfg.train.epochs):
-                if cfg.train.minibatches == 1:  # the whole batch; no permutation drawn
-                    losses.append(rl_step(inputs))
-                else:
-                    rows = torch.randperm(data.shape[0]).chunk(cfg.train.minibatches)
-                    losses += [rl_step(inputs[r]) for r in rows]
+            if cfg.train.minibatches == 1:  # the whole batch; no permutation drawn
+                losses = [rl_step(inputs) for _ in range(cfg.train.epochs)]
+            else:  # every row once an epoch, minibatches of rows from a replay buffer
+                rows = minibatch_buffer(inputs, cfg.train.minibatches,
+                                        seed=cfg.seed * 1_000_003 + progress.iteration)
+                steps = cfg.train.epochs * math.ceil(len(rows) / rows.batch_size)
+                losses = [rl_step(rows.sample()) for _ in range(steps)]
             update_time = time.perf_counter() - t0
             if collector is not None and cfg.collector.kind != "single":
                 collector.update_policy_weights_()

@@ -274,7 +274,8 @@ def test_the_release_recipe_composes_and_exports_into_runs():
     w = c.weak
     assert (c.method, w.reward, w.mine, w.select) == ("iml", "rational", 16, "reward")
     assert (w.lexicon, w.weighting, w.memory_keep) == (1.0, "best", 8)
-    assert c.run.export == "runs/parser-weak/parser.pt" and c.run.max_minutes <= 11
+    assert c.run.export == "runs/parser-weak/parser.pt" and c.run.max_minutes <= 14
+    assert c.optim.epochs == 6
 
 
 @pytest.mark.parametrize("overrides, name", [

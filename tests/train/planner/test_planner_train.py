@@ -17,7 +17,7 @@ from ltl_torchrl.ltl import parse
 from ltl_torchrl.models import CompositionalPlanner
 from ltl_torchrl.train.checkpoint import CheckpointError, load_checkpoint
 from ltl_torchrl.train.common import ConfigError
-from ltl_torchrl.train.planner.imitation import imitation_buffer
+from ltl_torchrl.train.planner.imitation import imitation_buffer, minibatch_buffer
 from ltl_torchrl.train.planner.pretrain import Config, run
 from ltl_torchrl.train.planner.utils import (
     EnvConfig,
@@ -60,7 +60,7 @@ def test_training_learns_an_easy_task_a_random_policy_does_not_solve(tmp_path):
     items = [EvalItem("F tree", "guarantee", m) for m, _ in filter(None, maps)]
     cfg = tiny(tmp_path, iterations=150, n_envs=32, steps=5, **{
         "env.formulas": ["F tree"], "env.horizon": horizon, "optim.name": "adam",
-        "optim.lr": 5e-3, "loss.entropy_coeff": 0.01, "loss.normalize_advantage": True,
+        "optim.lr": 5e-3, "loss.entropy_coeff": 0.1, "loss.normalize_advantage": True,
         "loss.bptt": False, "train.minibatches": 2, "run.checkpoint_interval": 1000})
     torch.manual_seed(0)
     summary = run(cfg)
@@ -146,6 +146,25 @@ def test_imitation_epochs_draw_the_length_batches_of_the_seeded_generator():
         assert epochs[-1] == [rows.tolist() for rows in expected]
         assert sorted(sum(epochs[-1], [])) == list(range(50))
     assert epochs[0] != epochs[1] and epochs[0] == epochs[2]
+
+
+def test_rl_minibatches_come_from_a_seeded_replay_buffer_without_replacement():
+    """An RL update's minibatches (``minibatch_buffer``): ``minibatches`` batches an epoch that
+    hold every row once, an order fixed by the seed, and torch's RNG left alone."""
+    data = TensorDict({"row": torch.arange(10)}, [10])
+    torch.manual_seed(5)
+    before = torch.get_rng_state()
+    orders = []
+    for seed in (1, 2, 1):
+        buffer = minibatch_buffer(data, 4, seed)
+        passes = [[buffer.sample()["row"].tolist() for _ in range(4)] for _ in range(2)]
+        for batches in passes:
+            assert [len(b) for b in batches] == [3, 3, 3, 1]
+            assert sorted(sum(batches, [])) == list(range(10))
+        assert passes[0] != passes[1]
+        orders.append(passes[0])
+    assert orders[0] != orders[1] and orders[0] == orders[2]
+    assert torch.equal(torch.get_rng_state(), before)
 
 
 def test_a_planner_with_memory_trains_by_imitation_and_a2c(tmp_path):
