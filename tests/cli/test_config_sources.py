@@ -161,7 +161,8 @@ def test_seed_threads_logger_and_the_reward_planner_are_set_in_no_yaml_file():
     # the open release recipe (docs/weak.md "Recipe": $R $NOLEX $NOREC data.dir=data/open)
     ("parser_weak_rational", ["weak=rational", "variant=open"], "parser_weak_rational",
      ["weak.lexicon=0", "weak.weighting=uniform", "weak.memory_keep=0", "weak.recombine=0",
-      "weak.recombine_long=true", "optim.epochs=30", "data.dir=data/open"]),
+      "weak.recombine_long=true", "optim.epochs=30", "run.max_minutes=11",
+      "data.dir=data/open"]),
     # the open weak release (docs/weak.md "Recipe"): that recipe, frozen GloVe, 6 epochs
     ("parser_weak_open", [], "parser_weak_rational",
      ["weak=rational", "variant=open", "model.embeddings=frozen", "optim.epochs=6",
