@@ -178,8 +178,7 @@ def run(cfg: Config) -> dict[str, Any]:
             else:  # every row once an epoch, minibatches of rows from a replay buffer
                 rows = minibatch_buffer(inputs, cfg.train.minibatches,
                                         seed=cfg.seed * 1_000_003 + progress.iteration)
-                steps = cfg.train.epochs * math.ceil(len(rows) / rows.batch_size)
-                losses = [rl_step(rows.sample()) for _ in range(steps)]
+                losses = [rl_step(batch) for _ in range(cfg.train.epochs) for batch in rows]
             update_time = time.perf_counter() - t0
             if collector is not None and cfg.collector.kind != "single":
                 collector.update_policy_weights_()

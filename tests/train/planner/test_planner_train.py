@@ -149,15 +149,16 @@ def test_imitation_epochs_draw_the_length_batches_of_the_seeded_generator():
 
 
 def test_rl_minibatches_come_from_a_seeded_replay_buffer_without_replacement():
-    """An RL update's minibatches (``minibatch_buffer``): ``minibatches`` batches an epoch that
-    hold every row once, an order fixed by the seed, and torch's RNG left alone."""
+    """An RL update's minibatches (``minibatch_buffer``): each pass over the buffer is
+    ``minibatches`` batches that hold every row once, in an order fixed by the seed, and
+    torch's RNG is left alone."""
     data = TensorDict({"row": torch.arange(10)}, [10])
     torch.manual_seed(5)
     before = torch.get_rng_state()
     orders = []
     for seed in (1, 2, 1):
         buffer = minibatch_buffer(data, 4, seed)
-        passes = [[buffer.sample()["row"].tolist() for _ in range(4)] for _ in range(2)]
+        passes = [[batch["row"].tolist() for batch in buffer] for _ in range(2)]
         for batches in passes:
             assert [len(b) for b in batches] == [3, 3, 3, 1]
             assert sorted(sum(batches, [])) == list(range(10))
