@@ -58,9 +58,10 @@ CHECKPOINTS_ENV = "LTL_TORCHRL_CHECKPOINTS"  # a directory searched before the c
 SOURCE_ROOT = PACKAGE_DIR.parent  # the source checkout, when the package runs from one
 NEGATIONS = frozenset({"avoid", "avoiding", "never", "not", "don't", "dont", "doesn't",
                        "without"})
-# the next word that makes a negator mean "keep": never stop, do not stop, without a break, ...
+# the next word (past "ever" / "a") that makes a negator mean "keep": never stop, do not
+# ever stop, without a break, without exception
 KEEPING = frozenset({"stop"})
-KEEPING_WITHOUT = frozenset({"interruption", "exception", "a"})
+KEEPING_WITHOUT = frozenset({"interruption", "exception", "break", "pause"})
 
 
 def checkpoint_dirs() -> list[Path]:
@@ -109,7 +110,7 @@ def negation_words(sentence: str) -> list[str]:
     words = tokenize(sentence)
     out = []
     for i, w in enumerate(words):
-        after = next((x for x in words[i + 1: i + 3] if x != "ever"), None)
+        after = next((x for x in words[i + 1: i + 3] if x not in ("ever", "a")), None)
         keeping = KEEPING_WITHOUT if w == "without" else KEEPING
         if w in NEGATIONS and after not in keeping:
             out.append(w)

@@ -115,6 +115,7 @@ def test_negation_the_parser_cannot_express_is_reported(parser):
     assert negation_words("never stop going to the flag, do not ever stop") == []
     assert negation_words("hold the pear without a break, and without interruption") == []
     assert negation_words("get the apple without going to the house") == ["without"]
+    assert negation_words("get the apple without a visit to the house") == ["without"]
     with_not = Parser(ParserModel(WordVocab.build(["do not go to the flag"]),
                                   ParserConfig(glove=False, negation=True, max_len=5)))
     assert with_not.negation and not with_not.parse("do not go to the flag").negation_unsupported
